@@ -1,0 +1,1 @@
+"""footms command line (click layer only: parse arguments, call footms)."""

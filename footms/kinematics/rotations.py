@@ -1,0 +1,48 @@
+"""Rotation matrices as CasADi expressions (and numpy for constant frames)."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["axis_angle", "body_fixed_xyz", "body_fixed_xyz_np", "transform_np"]
+
+
+def axis_angle(axis, angle):
+    """Rotation by ``angle`` (rad) about the unit ``axis`` (Rodrigues), 3x3 CasADi."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    angle = ca.SX(angle)
+    c, s = ca.cos(angle), ca.sin(angle)
+    for i in range(3):
+        if np.array_equal(a, np.eye(3)[i]):  # principal axis: keep exact zeros
+            j, k = (i + 1) % 3, (i + 2) % 3
+            R = ca.SX.eye(3)
+            R[j, j] = c
+            R[k, k] = c
+            R[j, k] = -s
+            R[k, j] = s
+            return R
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return ca.SX.eye(3) * c + s * ca.SX(K) + (1 - c) * ca.SX(np.outer(a, a))
+
+
+def body_fixed_xyz_np(angles) -> np.ndarray:
+    """R = Rx(a) Ry(b) Rz(c): OpenSim's frame ``orientation`` convention (numpy)."""
+    a, b, c = np.asarray(angles, dtype=float)
+    ca_, sa = np.cos(a), np.sin(a)
+    cb, sb = np.cos(b), np.sin(b)
+    cc, sc = np.cos(c), np.sin(c)
+    Rx = np.array([[1, 0, 0], [0, ca_, -sa], [0, sa, ca_]])
+    Ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    Rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
+    return Rx @ Ry @ Rz
+
+
+def body_fixed_xyz(a, b, c):
+    """Body-fixed X-Y-Z rotation of CasADi angles."""
+    return axis_angle([1, 0, 0], a) @ axis_angle([0, 1, 0], b) @ axis_angle([0, 0, 1], c)
+
+
+def transform_np(translation, orientation) -> tuple[np.ndarray, np.ndarray]:
+    """(R, p) of an offset frame from its translation and body-fixed XYZ orientation."""
+    return body_fixed_xyz_np(orientation), np.asarray(translation, dtype=float)

@@ -1,0 +1,170 @@
+"""The Model container: a tree of bodies and joints with OpenSim semantics."""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Iterator, Optional
+
+import numpy as np
+
+from .components import Body, Coordinate, Joint, Marker, Mesh, Muscle
+
+__all__ = ["Model", "ModelError"]
+
+GROUND = "ground"
+
+
+class ModelError(ValueError):
+    """A model is inconsistent (unknown body, coordinate, loop, ...)."""
+
+
+@dataclass
+class Model:
+    """A musculoskeletal model.
+
+    ``joints`` are kept in file order; :meth:`ordered_joints` gives them
+    parent-before-child. Coordinates are ordered as OpenSim orders its
+    CoordinateSet: joint by joint in file order, then within each joint.
+    ``other_xml`` holds model components footms does not interpret (other
+    forces, constraints, contact geometry, ...), keyed by set name, as raw
+    XML strings so that a written model keeps them.
+    """
+
+    name: str = "model"
+    bodies: dict[str, Body] = field(default_factory=dict)
+    joints: list[Joint] = field(default_factory=list)
+    markers: dict[str, Marker] = field(default_factory=dict)
+    muscles: dict[str, Muscle] = field(default_factory=dict)
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, -9.80665, 0.0]))
+    credits: str = ""
+    publications: str = ""
+    length_units: str = "meters"
+    force_units: str = "N"
+    ground_geometry: list[Mesh] = field(default_factory=list)
+    other_xml: dict[str, list[str]] = field(default_factory=dict)
+    source: Optional[str] = None
+
+    # ------------------------------------------------------------------ lookup
+    def copy(self) -> "Model":
+        """A deep copy (edit the copy, keep the original)."""
+        return copy.deepcopy(self)
+
+    @property
+    def coordinates(self) -> list[Coordinate]:
+        return [c for j in self.joints for c in j.coordinates]
+
+    @property
+    def coordinate_names(self) -> list[str]:
+        return [c.name for c in self.coordinates]
+
+    def coordinate(self, name: str) -> Coordinate:
+        for j in self.joints:
+            for c in j.coordinates:
+                if c.name == name:
+                    return c
+        raise ModelError(
+            f"model '{self.name}' has no coordinate '{name}'; it has: "
+            + ", ".join(self.coordinate_names)
+        )
+
+    def coordinate_index(self, name: str) -> int:
+        names = self.coordinate_names
+        if name not in names:
+            self.coordinate(name)  # raises with the list
+        return names.index(name)
+
+    def joint(self, name: str) -> Joint:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise ModelError(f"model '{self.name}' has no joint '{name}'")
+
+    def joint_of_coordinate(self, name: str) -> Joint:
+        for j in self.joints:
+            if any(c.name == name for c in j.coordinates):
+                return j
+        raise ModelError(f"model '{self.name}' has no coordinate '{name}'")
+
+    def joint_of_child(self, body: str) -> Joint:
+        for j in self.joints:
+            if j.child_body == body:
+                return j
+        raise ModelError(f"body '{body}' of model '{self.name}' has no parent joint")
+
+    def body(self, name: str) -> Body:
+        if name not in self.bodies:
+            raise ModelError(
+                f"model '{self.name}' has no body '{name}'; it has: " + ", ".join(self.bodies)
+            )
+        return self.bodies[name]
+
+    def default_q(self) -> np.ndarray:
+        """Default coordinate values (rad, m) in coordinate order."""
+        return np.array([c.default_value for c in self.coordinates], dtype=float)
+
+    def ordered_joints(self) -> list[Joint]:
+        """Joints sorted so that every parent body is placed before its children."""
+        placed = {GROUND}
+        remaining = list(self.joints)
+        out: list[Joint] = []
+        while remaining:
+            progress = False
+            for j in list(remaining):
+                if j.parent_body in placed:
+                    out.append(j)
+                    placed.add(j.child_body)
+                    remaining.remove(j)
+                    progress = True
+            if not progress:
+                names = ", ".join(f"{j.name} ({j.parent_body} -> {j.child_body})" for j in remaining)
+                raise ModelError(
+                    f"model '{self.name}': joints not connected to ground (or a loop): {names}"
+                )
+        return out
+
+    def iter_path_bodies(self) -> Iterator[str]:
+        for m in self.muscles.values():
+            for p in m.path.points:
+                yield p.body
+
+    def validate(self) -> None:
+        """Check references between components; raise ModelError naming each problem."""
+        problems: list[str] = []
+        known = set(self.bodies) | {GROUND}
+        children: dict[str, str] = {}
+        for j in self.joints:
+            for side, b in (("parent", j.parent_body), ("child", j.child_body)):
+                if b not in known:
+                    problems.append(f"joint '{j.name}': {side} body '{b}' does not exist")
+            if j.child_body in children:
+                problems.append(
+                    f"body '{j.child_body}' is the child of two joints "
+                    f"('{children[j.child_body]}' and '{j.name}'); footms models are trees"
+                )
+            children[j.child_body] = j.name
+        coords = self.coordinate_names
+        dup = {c for c in coords if coords.count(c) > 1}
+        for c in sorted(dup):
+            problems.append(f"coordinate '{c}' is defined more than once")
+        for mk in self.markers.values():
+            if mk.body not in known:
+                problems.append(f"marker '{mk.name}': body '{mk.body}' does not exist")
+        cset = set(coords)
+        for m in self.muscles.values():
+            for p in m.path.points:
+                if p.body not in known:
+                    problems.append(f"muscle '{m.name}' point '{p.name}': body '{p.body}' does not exist")
+                for attr in ("coordinate", "x_coordinate", "y_coordinate", "z_coordinate"):
+                    c = getattr(p, attr, None)
+                    if c and c not in cset:
+                        problems.append(
+                            f"muscle '{m.name}' point '{p.name}': coordinate '{c}' does not exist"
+                        )
+        for j in self.joints:
+            for ta in j.transform_axes:
+                for c in ta.coordinates:
+                    if c not in cset:
+                        problems.append(f"joint '{j.name}' axis '{ta.name}': coordinate '{c}' does not exist")
+        if problems:
+            raise ModelError(f"model '{self.name}' is inconsistent:\n  - " + "\n  - ".join(problems))
+        self.ordered_joints()

@@ -1,0 +1,26 @@
+"""Shared test fixtures: where ../shared/data is, and the OpenSim oracle."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+OPENSIM_MODELS = SHARED_DATA / "opensim-models"
+GAIT2392 = OPENSIM_MODELS / "Models" / "Gait2392_Simbody" / "gait2392_thelen2003muscle.osim"
+PIPELINE = OPENSIM_MODELS / "Pipelines" / "Gait2392_Simbody"
+SUBJECT01 = PIPELINE / "OutputReference" / "subject01_simbody.osim"
+GEOMETRY = OPENSIM_MODELS / "Geometry"
+
+
+def need_shared(path: Path = SHARED_DATA) -> Path:
+    """Skip the calling test when a file from ../shared/data is not there."""
+    if not path.exists():
+        pytest.skip(f"needs {path} (the project's ../shared/data; CI has it)")
+    return path
+
+
+@pytest.fixture
+def shared_data() -> Path:
+    return need_shared()
