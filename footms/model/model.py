@@ -122,6 +122,42 @@ class Model:
                 )
         return out
 
+    def chain_to_ground(self, body: str) -> list[Joint]:
+        """Joints from ``body`` up to ground, nearest first."""
+        out = []
+        seen = set()
+        while body != GROUND:
+            if body in seen:
+                raise ModelError(f"model '{self.name}': kinematic loop at body '{body}'")
+            seen.add(body)
+            j = self.joint_of_child(body)
+            out.append(j)
+            body = j.parent_body
+        return out
+
+    def joints_between(self, body_a: str, body_b: str) -> list[Joint]:
+        """Joints on the tree path between two bodies."""
+        a = self.chain_to_ground(body_a)
+        b = self.chain_to_ground(body_b)
+        common = {j.name for j in a} & {j.name for j in b}
+        return [j for j in a if j.name not in common] + [j for j in b if j.name not in common]
+
+    def coordinates_crossed(self, muscle: str) -> list[str]:
+        """Coordinates of the joints a muscle's path spans (its first to last body)."""
+        m = self.muscles[muscle]
+        bodies = [p.body for p in m.path.points]
+        names: list[str] = []
+        for a, b in zip(bodies[:-1], bodies[1:]):
+            for j in self.joints_between(a, b):
+                names.extend(c.name for c in j.coordinates if c.name not in names)
+        order = self.coordinate_names
+        return sorted(names, key=order.index)
+
+    def muscles_crossing(self, coordinate: str) -> list[str]:
+        """Muscles whose path spans the joint of ``coordinate``."""
+        self.coordinate(coordinate)
+        return [m for m in self.muscles if coordinate in self.coordinates_crossed(m)]
+
     def iter_path_bodies(self) -> Iterator[str]:
         for m in self.muscles.values():
             for p in m.path.points:

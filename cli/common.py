@@ -1,0 +1,32 @@
+"""Helpers shared by the click commands: loading models, reporting errors."""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import click
+
+from footms.data import resolve_model
+from footms.io.errors import FootmsInputError
+from footms.io.osim import read_osim
+from footms.model import Model
+
+
+def load_model(spec: str | None) -> Model:
+    """Read a model from a path or an embedded name; errors become click errors."""
+    path = resolve_model(spec)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model = read_osim(path)
+        for w in caught:
+            click.echo(f"warning: {w.message}", err=True)
+        return model
+    except FootmsInputError as e:
+        raise click.ClickException(str(e)) from None
+
+
+def out_dir(path: str | Path) -> Path:
+    p = Path(path)
+    p.mkdir(parents=True, exist_ok=True)
+    return p

@@ -1,0 +1,47 @@
+"""`footms moment-arms`: sweep a coordinate, tabulate and plot moment arms."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from footms.analyses.moment_arms import sweep_moment_arms
+from footms.io.atomic import atomic_write_text
+from footms.study.figures import plot_moment_arms
+
+from .common import load_model, out_dir
+
+
+@click.command("moment-arms")
+@click.argument("model_file", required=False)
+@click.option("--coordinate", "-c", required=True, help="Coordinate to sweep, e.g. ankle_angle_r.")
+@click.option("--muscles", "-m", multiple=True,
+              help="Muscles (repeat or comma-separate); default: all crossing the coordinate.")
+@click.option("--points", "-n", default=50, show_default=True, help="Values over the coordinate's range.")
+@click.option("--out", "out", default="moment_arms", show_default=True, type=click.Path(file_okay=False),
+              help="Output folder for the CSV and PNG.")
+def moment_arms(model_file: str | None, coordinate: str, muscles: tuple[str, ...], points: int,
+                out: str) -> None:
+    """Moment arms of muscles about a coordinate swept over its range.
+
+    MODEL_FILE is an .osim path or an embedded model name (default: gait2392).
+    Other coordinates stay at their defaults. Writes
+    OUT/moment_arms_<coordinate>.csv (muscle, coordinate, angle_deg,
+    length_m, moment_arm_m) and a PNG plot.
+    """
+    model = load_model(model_file)
+    names = [n for m in muscles for n in m.split(",") if n]
+    try:
+        table = sweep_moment_arms(model, coordinate, names or None, points)
+    except (KeyError, ValueError) as e:
+        raise click.ClickException(str(e).strip("'\"")) from None
+    folder = out_dir(out)
+    csv = folder / f"moment_arms_{coordinate}.csv"
+    cols = ["muscle", "coordinate", "angle_deg", "length_m", "moment_arm_m"]
+    if table["angle_deg"].isna().all():
+        cols = ["muscle", "coordinate", "value", "length_m", "moment_arm_m"]
+    atomic_write_text(csv, table[cols].to_csv(index=False, float_format="%.9g"))
+    png = plot_moment_arms(table, folder / f"moment_arms_{coordinate}.png",
+                           title=f"{model.name}: moment arms about {coordinate}")
+    n = table["muscle"].nunique()
+    click.echo(f"{n} muscles x {points} values of {coordinate}: wrote {csv} and {png}")

@@ -1,0 +1,1 @@
+"""Analyses on footms models: moment arms, IK, ID, partial GRF, SO, power."""

@@ -1,0 +1,2 @@
+class FootmsInputError(ValueError):
+    """Bad input: the message names the file, the item and the fix."""

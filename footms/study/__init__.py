@@ -1,0 +1,1 @@
+"""Studies: configs, runner, provenance, statistics, figures, reports, demo."""
