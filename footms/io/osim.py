@@ -391,12 +391,25 @@ _DOFS = {"PinJoint": 1, "SliderJoint": 1, "UniversalJoint": 2, "WeldJoint": 0, "
 
 
 def _set_motion_types(j: Joint) -> None:
-    """Rotational, translational or coupled, as OpenSim decides it per joint type."""
+    """Rotational, translational or coupled, decided as OpenSim 4 decides it.
+
+    For a CustomJoint, a coordinate is Rotational (Translational) when it drives
+    a rotation (translation) axis through a LinearFunction of slope +-1 (a later
+    axis of that kind wins); any other function makes it Coupled unless a pure
+    axis already decided it.
+    """
     if j.type == "CustomJoint":
         for c in j.coordinates:
-            rot = any(c.name in ta.coordinates for ta in j.transform_axes[:3])
-            tra = any(c.name in ta.coordinates for ta in j.transform_axes[3:])
-            c.motion_type = "coupled" if rot and tra else ("translational" if tra else "rotational")
+            mt = "undefined"
+            for k, ta in enumerate(j.transform_axes):
+                if c.name not in ta.coordinates:
+                    continue
+                f = ta.function
+                if isinstance(f, LinearFunction) and f.slope in (1.0, -1.0):
+                    mt = "rotational" if k < 3 else "translational"
+                elif mt == "undefined":
+                    mt = "coupled"
+            c.motion_type = mt
         return
     kinds = {"SliderJoint": ["translational"], "FreeJoint": ["rotational"] * 3 + ["translational"] * 3,
              "PlanarJoint": ["rotational", "translational", "translational"]}

@@ -100,7 +100,7 @@ class Coordinate:
     locked: bool = False
     prescribed: bool = False
     prescribed_function: Optional[Function] = None
-    motion_type: str = "rotational"  # "rotational", "translational" or "coupled"
+    motion_type: str = "rotational"  # "rotational", "translational", "coupled" (or "undefined")
 
 
 @dataclass

@@ -1,0 +1,292 @@
+"""Equations of motion of a footms model, derived from the symbolic kinematics.
+
+Inverse dynamics (generalized forces from motion and loads)::
+
+    tau(q, qd, qdd, ext) = sum_bodies  J_c^T m (a_c - g)
+                                     + J_w^T (I_G alpha + w x I_G w)
+                         - sum_loads (J_P^T F + J_w^T M)
+
+with ``J_c`` the Jacobian of a body's mass centre, ``w`` its angular
+velocity ``vee(R^T Rdot)`` (here in the body frame, so the inertia about the
+COM is constant), ``alpha = dw/dt``, ``g`` the model gravity, and for each
+external load a force ``F`` applied at a point ``P`` that moves with its body
+plus a couple ``M``. Velocities and accelerations come from CasADi
+directional derivatives of the same pose expressions the kinematics uses
+(``d/dt f(q) = df/dq qd``), so every joint type, including the CustomJoint
+spline couplings of the knee, is handled exactly.
+
+This is Simbody's ``calcResidualForceIgnoringConstraints`` (what OpenSim's
+InverseDynamicsSolver calls) for models whose speeds are the coordinate
+derivatives (u = qdot), which holds for every footms joint type except
+the Ball/Free joints' rotations (OpenSim uses quaternions or angular
+velocity there; footms uses XYZ angle rates).
+
+Units: SI throughout. q in rad/m, qd in rad/s or m/s, qdd in rad/s^2 or
+m/s^2; forces N, points m, moments N·m; tau in N·m (rotational coordinates)
+or N (translational).
+
+>>> dyn = Dynamics(km, loads=[AppliedLoad("calcn_r")])
+>>> tau = dyn.inverse_dynamics(Q, Qd, Qdd, ext)   # (N, nq)
+>>> M = dyn.mass_matrix(Q)                         # (N, nq, nq)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import casadi as ca
+import numpy as np
+
+from footms.model import Model
+
+from .kinematic_model import KinematicModel
+
+__all__ = ["AppliedLoad", "Dynamics", "inertia_matrix"]
+
+#: Numbers per external load in the ``ext`` input: force (3), point (3), moment (3).
+LOAD_SIZE = 9
+
+
+@dataclass(frozen=True)
+class AppliedLoad:
+    """Where an external load acts and in which frames its data are given.
+
+    Attributes
+    ----------
+    body : str
+        Body the load is applied to (OpenSim ``applied_to_body``).
+    force_frame : str
+        Frame (body name or ``'ground'``) in which the force and the moment
+        are expressed (OpenSim ``force_expressed_in_body``).
+    point_frame : str or None
+        Frame in which the point of application is expressed (OpenSim
+        ``point_expressed_in_body``). ``None``: there is no point, the force
+        acts at the origin of ``body`` (the point data are then ignored).
+    """
+
+    body: str
+    force_frame: str = "ground"
+    point_frame: Optional[str] = "ground"
+
+
+def inertia_matrix(inertia) -> np.ndarray:
+    """3x3 inertia matrix from OpenSim's ``(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)`` (kg m^2)."""
+    xx, yy, zz, xy, xz, yz = np.asarray(inertia, dtype=float)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _vee_skew(S: ca.SX) -> ca.SX:
+    """Axial vector of the skew-symmetric part of a 3x3 matrix."""
+    return 0.5 * ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1])
+
+
+def _batch(arr, n: Optional[int], width: int, what: str) -> np.ndarray:
+    a = np.asarray(arr, dtype=float)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != width or (n is not None and a.shape[0] != n):
+        want = f"({n if n is not None else 'N'}, {width})"
+        raise ValueError(f"{what}: expected an array of shape {want}, got {a.shape}")
+    return a
+
+
+class Dynamics:
+    """Compiled equations of motion of a model, with optional external loads.
+
+    Parameters
+    ----------
+    model : KinematicModel or Model
+        The symbolic kinematics (a :class:`Model` is wrapped in a new
+        :class:`KinematicModel`). Reusing the KinematicModel shares its
+        pose expressions.
+    loads : sequence of AppliedLoad
+        External loads, in the order of the ``ext`` input.
+    gravity : array (3,), optional
+        Gravity in ground, m/s^2; default the model's gravity.
+
+    Notes
+    -----
+    The compiled CasADi function ``function`` maps
+    ``(q (nq), qd (nq), qdd (nq), ext (9 * n_loads))`` to ``tau (nq)``;
+    ``ext`` holds, for each load, ``[F (3), P (3), M (3)]`` in the load's
+    frames (``force_frame`` for F and M, ``point_frame`` for P).
+    """
+
+    def __init__(self, model, loads: Sequence[AppliedLoad] = (), gravity=None):
+        km = model if isinstance(model, KinematicModel) else KinematicModel(model)
+        self.km: KinematicModel = km
+        self.model: Model = km.model
+        self.coordinate_names: list[str] = list(km.coordinate_names)
+        self.nq: int = km.nq
+        self.loads: list[AppliedLoad] = list(loads)
+        g = self.model.gravity if gravity is None else gravity
+        self.gravity = np.asarray(g, dtype=float).reshape(3)
+        frames = set(km.poses)
+        for ld in self.loads:
+            for what, name in (("body", ld.body), ("force_frame", ld.force_frame),
+                               ("point_frame", ld.point_frame)):
+                if name is not None and name not in frames:
+                    raise ValueError(
+                        f"external load {what} '{name}' is not a body of model "
+                        f"'{self.model.name}'; bodies: {', '.join(km.body_names)}"
+                    )
+        self.qd = ca.SX.sym("qd", self.nq)
+        self.qdd = ca.SX.sym("qdd", self.nq)
+        self.ext = ca.SX.sym("ext", LOAD_SIZE * len(self.loads))
+        self._cache: dict = {}
+
+    # --------------------------------------------------------- expressions
+    def _tau_expr(self, gravity: np.ndarray, with_loads: bool) -> ca.SX:
+        """tau = sum_b J_c^T m (a_c - g) + J_w^T (I alpha + w x I w) [- sum_k J_P^T F + J_w^T M].
+
+        All time derivatives are taken in a few stacked directional
+        derivatives (one forward sweep for velocities, two for
+        accelerations, one reverse sweep for the J^T products), which keeps
+        the symbolic build fast for large models.
+        """
+        q, qd, qdd = self.km.q, self.qd, self.qdd
+        poses = self.km.poses
+        massive = []
+        for name in self.km.body_names:
+            body = self.model.bodies.get(name)
+            if body is None:
+                continue
+            Ib = inertia_matrix(body.inertia)
+            if float(body.mass) == 0.0 and not Ib.any():
+                continue
+            massive.append((name, float(body.mass), Ib, np.asarray(body.mass_center, dtype=float)))
+        loads = self.loads if with_loads else []
+        if not massive and not loads:
+            return ca.SX.zeros(self.nq, 1)
+        rot_names = list(dict.fromkeys([b[0] for b in massive] + [ld.body for ld in loads]))
+        coms = [poses[n][1] + poses[n][0] @ ca.DM(c.reshape(3, 1)) for n, _, _, c in massive]
+        origins = [poses[ld.body][1] for ld in loads]
+        X = ca.vertcat(*coms, *origins, *[ca.reshape(poses[n][0], 9, 1) for n in rot_names])
+        Xd = ca.jtimes(X, q, qd)  # one forward sweep: all velocities
+        nb, nl = len(massive), len(loads)
+        com_vel = [Xd[3 * i: 3 * i + 3] for i in range(nb)]
+        org_vel = [Xd[3 * (nb + k): 3 * (nb + k) + 3] for k in range(nl)]
+        off = 3 * (nb + nl)
+        Rdot = {n: ca.reshape(Xd[off + 9 * i: off + 9 * i + 9], 3, 3) for i, n in enumerate(rot_names)}
+        # body-frame angular velocities of the massive bodies: w = vee(R^T Rdot)
+        w_body = [_vee_skew(poses[n][0].T @ Rdot[n]) for n, _, _, _ in massive]
+        VW = ca.vertcat(*com_vel, *w_body)  # linear in qd
+        acc = ca.jtimes(VW, q, qd) + ca.jtimes(VW, qd, qdd)
+        g = ca.DM(np.asarray(gravity, dtype=float).reshape(3, 1))
+        forces, moments = [], []
+        for i, (_, m, Ib, _) in enumerate(massive):
+            a = acc[3 * i: 3 * i + 3]
+            alpha = acc[3 * (nb + i): 3 * (nb + i) + 3]
+            w = w_body[i]
+            I = ca.DM(Ib)
+            forces.append(m * (a - g))
+            moments.append(I @ alpha + ca.cross(w, I @ w))
+        rows, seeds = [VW], [ca.vertcat(*forces, *moments)]
+        if loads:
+            # ground-frame angular velocities of the loaded bodies: w = vee(Rdot R^T)
+            w_g = [_vee_skew(Rdot[ld.body] @ poses[ld.body][0].T) for ld in loads]
+            lf, lm = [], []
+            for k, ld in enumerate(loads):
+                e = self.ext[LOAD_SIZE * k: LOAD_SIZE * (k + 1)]
+                Rf = poses[ld.force_frame][0]
+                F = Rf @ e[0:3]
+                M = Rf @ e[6:9]
+                if ld.point_frame is None:
+                    r = ca.SX.zeros(3, 1)
+                else:
+                    Rp, pp = poses[ld.point_frame]
+                    r = pp + Rp @ e[3:6] - origins[k]  # body origin -> P, ground frame
+                lf.append(-F)
+                lm.append(-(ca.cross(r, F) + M))
+            rows.append(ca.vertcat(*org_vel, *w_g))
+            seeds.append(ca.vertcat(*lf, *lm))
+        # one reverse sweep: sum of J^T (force, moment) over bodies and loads
+        return ca.jtimes(ca.vertcat(*rows), qd, ca.vertcat(*seeds), True)
+
+    # ------------------------------------------------------------ compiled
+    def _function(self, key: str, build) -> ca.Function:
+        f = self._cache.get(key)
+        if f is None:
+            f = build()
+            self._cache[key] = f
+        return f
+
+    @property
+    def function(self) -> ca.Function:
+        """Compiled ``(q, qd, qdd, ext) -> tau`` (see class notes)."""
+        def build():
+            tau = self._tau_expr(self.gravity, True)
+            return ca.Function("inverse_dynamics", [self.km.q, self.qd, self.qdd, self.ext], [tau],
+                               ["q", "qd", "qdd", "ext"], ["tau"])
+        return self._function("id", build)
+
+    @property
+    def mass_matrix_function(self) -> ca.Function:
+        """Compiled ``q -> M(q)`` (nq x nq, symmetric): d tau / d qdd."""
+        def build():
+            tau = self._tau_expr(np.zeros(3), False)
+            M = ca.jacobian(tau, self.qdd)
+            M = ca.substitute(M, ca.vertcat(self.qd, self.qdd), ca.SX.zeros(2 * self.nq, 1))
+            return ca.Function("mass_matrix", [self.km.q], [M], ["q"], ["M"])
+        return self._function("M", build)
+
+    @property
+    def bias_function(self) -> ca.Function:
+        """Compiled ``(q, qd) -> C(q, qd) qd + G(q)``: tau at qdd = 0 without loads."""
+        def build():
+            tau = self._tau_expr(self.gravity, False)
+            b = ca.substitute(tau, self.qdd, ca.SX.zeros(self.nq, 1))
+            return ca.Function("bias", [self.km.q, self.qd], [b], ["q", "qd"], ["bias"])
+        return self._function("bias", build)
+
+    # ---------------------------------------------------------- evaluation
+    def _run(self, f: ca.Function, args: list[np.ndarray]) -> np.ndarray:
+        n = args[0].shape[0]
+        fm = f.map(n, "serial") if n > 1 else f
+        out = fm(*[a.T for a in args])
+        return np.asarray(out)
+
+    def inverse_dynamics(self, Q, Qd, Qdd, ext=None) -> np.ndarray:
+        """Generalized forces (N, nq): N·m for rotational, N for translational coordinates.
+
+        Parameters
+        ----------
+        Q, Qd, Qdd : array (N, nq) or (nq,)
+            Coordinates (rad, m), their first and second time derivatives,
+            in ``coordinate_names`` order.
+        ext : array (N, n_loads, 9) or (N, 9 * n_loads), optional
+            Per load ``[F, P, M]`` (N, m, N·m) in the load's frames; zeros
+            when omitted.
+        """
+        Q = _batch(Q, None, self.nq, "Q")
+        n = Q.shape[0]
+        Qd = _batch(Qd, n, self.nq, "Qd")
+        Qdd = _batch(Qdd, n, self.nq, "Qdd")
+        ne = LOAD_SIZE * len(self.loads)
+        if ext is None:
+            E = np.zeros((n, ne))
+        else:
+            E = _batch(np.asarray(ext, dtype=float).reshape(n, -1) if np.size(ext) else
+                       np.zeros((n, 0)), n, ne, "ext")
+        out = self._run(self.function, [Q, Qd, Qdd, E])
+        return out.T.reshape(n, self.nq)
+
+    def mass_matrix(self, Q) -> np.ndarray:
+        """Mass matrix M(q), (N, nq, nq), kg m^2 / kg m / kg entries."""
+        Q = _batch(Q, None, self.nq, "Q")
+        n = Q.shape[0]
+        out = self._run(self.mass_matrix_function, [Q])  # (nq, nq * n)
+        return out.reshape(self.nq, n, self.nq).transpose(1, 0, 2)
+
+    def bias_forces(self, Q, Qd) -> np.ndarray:
+        """Coriolis, centrifugal and gravity terms C(q, qd) qd + G(q), (N, nq)."""
+        Q = _batch(Q, None, self.nq, "Q")
+        n = Q.shape[0]
+        Qd = _batch(Qd, n, self.nq, "Qd")
+        out = self._run(self.bias_function, [Q, Qd])
+        return out.T.reshape(n, self.nq)
+
+    def gravity_forces(self, Q) -> np.ndarray:
+        """G(q) (N, nq): generalized forces that hold the model still against gravity."""
+        Q = _batch(Q, None, self.nq, "Q")
+        return self.bias_forces(Q, np.zeros_like(Q))
