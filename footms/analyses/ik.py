@@ -1,0 +1,1126 @@
+"""Inverse kinematics with OpenSim's semantics, solved on the CasADi model.
+
+Per frame, over the free (unlocked) coordinates q, footms minimises the
+same objective as OpenSim's ``InverseKinematicsSolver`` (Simbody
+``Assembler`` with a ``Markers`` goal and one ``QValue`` goal per
+coordinate task)::
+
+    sum_i w_i |x_i_obs - x_i(q)|^2 / sum_i w_i  +  sum_j w_j (q_j - q_j_ref)^2
+
+* ``x_i(q)``: model marker i in ground (m); ``x_i_obs``: the trial's marker
+  at the frame (nearest row, as OpenSim), m. The marker term is normalised
+  by the total weight of the markers seen in that frame (Simbody's
+  weighted-RMS goal), so a coordinate task's weight means the same as in
+  OpenSim. Markers with NaN in a frame are dropped for that frame.
+* ``q_j_ref``: a coordinate task's reference (rad or m): the model's
+  default value, a manual value, or a coordinate file (splined).
+* Locked coordinates are held at their default value; clamped
+  coordinates are bounded by their range; the others are free.
+
+The problem is solved by Levenberg–Marquardt (Gauss–Newton Hessian, active
+set for clamped coordinates) on the compiled CasADi marker positions and
+Jacobian, warm-started from the previous frames (quadratic extrapolation;
+the first frame from the model's default pose, as OpenSim does), until the
+estimated distance to the optimum is below ``step_tolerance`` (1e-6 rad or
+m by default). OpenSim's own optimizer (LBFGS to ``accuracy``) stops
+earlier: footms' objective is lower than OpenSim's in every frame of the
+subject01 test, by up to 4e-5 relative, and the solutions differ by
+< 0.04 deg RMS.
+
+OpenSim's ``constraint_weight`` only matters for models with kinematic
+constraints; footms models have none (a CustomJoint's coupled
+translations are functions of its coordinates, not constraints), so it is
+read but not used.
+
+Marker errors are reported as OpenSim's IK tool reports them: per frame
+the total squared error (m^2), the RMS ``sqrt(total / n_markers)`` and the
+maximum error (m) with the marker's name, where ``n_markers`` counts every
+marker in use (markers missing in that frame count with error 0, as in
+OpenSim). Per marker footms also gives RMS and max over the frames in
+which the marker was seen.
+
+All quantities are SI (s, m, rad) in the ground frame of the model; only
+the written .mot has degrees (OpenSim's format).
+"""
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from footms.io.errors import FootmsInputError
+from footms.io.setup_xml import IKCoordinateTask, IKSetup
+from footms.io.trc import MarkerTrial
+from footms.model import Model
+
+__all__ = [
+    "IKResult",
+    "GapReport",
+    "IKSolver",
+    "fill_gaps",
+    "select_frames",
+    "run_ik",
+    "run_ik_files",
+    "write_ik_motion",
+    "write_marker_errors",
+    "write_marker_error_summary",
+    "IKWarning",
+    "coordinate_units",
+    "write_ik_outputs",
+    "write_frame_errors_csv",
+    "compile_function",
+]
+
+ProgressCallback = Callable[[int, int], None]
+"""``progress(done, total)``: frames solved so far and the number of frames."""
+
+_MAX_LISTED = 12
+
+
+class IKWarning(UserWarning):
+    """A recoverable problem in the IK input (ignored markers, gaps, clipped time range)."""
+
+
+# ------------------------------------------------------------------- results
+@dataclass
+class GapReport:
+    """A run of frames in which a used marker was missing (NaN) in the trial.
+
+    Times are those of the first and last missing frame, s. ``filled`` is
+    True when the gap was interpolated, False when the marker was dropped
+    from the IK for those frames.
+    """
+
+    marker: str
+    start_time: float
+    end_time: float
+    n_frames: int
+    filled: bool
+
+
+@dataclass
+class IKResult:
+    """Result of an IK run.
+
+    Attributes
+    ----------
+    time : ndarray (N,)
+        Frame times, s.
+    q : ndarray (N, nq)
+        Coordinate values in the model's coordinate order, rad or m.
+    coordinate_names : list of str
+    motion_types : list of str
+        ``Coordinate.motion_type`` of each coordinate (OpenSim's: rotational,
+        translational or coupled). The rotational ones are written in
+        degrees in the .mot (:attr:`in_degrees`), as OpenSim does.
+    units : list of str
+        ``'rad'`` or ``'m'`` per coordinate (see :func:`coordinate_units`).
+    marker_names : list of str
+        Markers in use (in the trial, in the model and tracked), trial order.
+    marker_weights : ndarray (nm,)
+    marker_errors : ndarray (N, nm)
+        Distance model marker to trial marker, m, ground frame; NaN where
+        the trial marker is missing (after gap filling).
+    total_squared_error, marker_error_rms, marker_error_max : ndarray (N,)
+        OpenSim's per-frame marker error report, m^2, m, m.
+    max_error_marker : list of str
+        Name of the marker with the largest error per frame.
+    iterations : ndarray of int (N,)
+        Levenberg–Marquardt iterations per frame.
+    converged : ndarray of bool (N,)
+    ignored_trial_markers : list of str
+        Trial markers absent from the model (ignored).
+    missing_trial_markers : list of str
+        Markers with a weight that are not in the trial.
+    gaps : list of GapReport
+    seconds : float
+        Wall time of the solve (excluding model compilation), s.
+    name : str
+        Trial/tool name used for output file names.
+    """
+
+    time: np.ndarray
+    q: np.ndarray
+    coordinate_names: list[str]
+    motion_types: list[str]
+    marker_names: list[str]
+    marker_weights: np.ndarray
+    marker_errors: np.ndarray
+    total_squared_error: np.ndarray
+    marker_error_rms: np.ndarray
+    marker_error_max: np.ndarray
+    max_error_marker: list[str]
+    iterations: np.ndarray
+    converged: np.ndarray
+    units: list = None  # type: ignore[assignment]
+    ignored_trial_markers: list[str] = field(default_factory=list)
+    missing_trial_markers: list[str] = field(default_factory=list)
+    gaps: list[GapReport] = field(default_factory=list)
+    seconds: float = 0.0
+    name: str = "ik"
+
+    def __post_init__(self) -> None:
+        if self.units is None:
+            self.units = ["m" if t == "translational" else "rad" for t in self.motion_types]
+
+    @property
+    def in_degrees(self) -> np.ndarray:
+        """(nq,) bool: coordinates OpenSim writes in degrees (motion type rotational)."""
+        return np.array([t == "rotational" for t in self.motion_types], dtype=bool)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.time.shape[0])
+
+    @property
+    def frames_per_second(self) -> float:
+        return self.n_frames / self.seconds if self.seconds > 0 else math.inf
+
+    def coordinate(self, name: str) -> np.ndarray:
+        """Values of one coordinate over the frames, rad or m."""
+        return self.q[:, self.coordinate_names.index(name)]
+
+    def q_degrees(self) -> np.ndarray:
+        """q with OpenSim's rotational coordinates (:attr:`in_degrees`) in degrees, others as is."""
+        out = self.q.copy()
+        out[:, self.in_degrees] = np.degrees(out[:, self.in_degrees])
+        return out
+
+    def per_marker_rms(self) -> np.ndarray:
+        """RMS error of each marker over the frames it was seen, m (nm,)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.sqrt(np.nanmean(self.marker_errors**2, axis=0))
+
+    def per_marker_max(self) -> np.ndarray:
+        """Max error of each marker over the frames it was seen, m (nm,)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmax(self.marker_errors, axis=0)
+
+
+# ------------------------------------------------------------- units
+def coordinate_units(model: Model) -> list[str]:
+    """Unit of each coordinate's value: ``'m'`` or ``'rad'``.
+
+    A CustomJoint coordinate is a length when it drives only translation
+    axes, else an angle (Gait2392's knee drives a rotation and, through
+    splines, translations: rad). Built-in joints follow their
+    ``motion_type``. (``motion_type`` alone is not the unit: OpenSim calls
+    Gait2392's pelvis translations "coupled" because their functions are
+    MultiplierFunctions.)
+    """
+    out: dict[str, str] = {}
+    for j in model.joints:
+        for c in j.coordinates:
+            if j.type == "CustomJoint":
+                axes = [k for k, ta in enumerate(j.transform_axes[:6]) if c.name in ta.coordinates]
+                out[c.name] = "m" if axes and all(k >= 3 for k in axes) else "rad"
+            else:
+                out[c.name] = "m" if c.motion_type == "translational" else "rad"
+    return [out[n] for n in model.coordinate_names]
+
+
+# ------------------------------------------------------------------ gap fill
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs (stop exclusive) of True runs in a 1-D mask."""
+    padded = np.concatenate(([False], mask, [False])).astype(np.int8)
+    d = np.diff(padded)
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def fill_gaps(
+    time: np.ndarray,
+    positions: np.ndarray,
+    names: Sequence[str],
+    max_frames: int = 0,
+    method: str = "cubic",
+) -> tuple[np.ndarray, list[GapReport]]:
+    """Fill short interior gaps of marker trajectories.
+
+    Parameters
+    ----------
+    time : ndarray (N,)
+        Frame times, s.
+    positions : ndarray (N, M, 3)
+        Marker positions, m; NaN marks a missing marker.
+    names : sequence of str
+        The M marker names (for the report).
+    max_frames : int
+        Longest gap (in frames) that is filled; 0 fills nothing (OpenSim's
+        behaviour: missing markers are dropped for those frames).
+    method : {'cubic', 'linear'}
+        Cubic spline through all frames where the marker is seen, or
+        linear interpolation between the frames bordering the gap.
+
+    Returns
+    -------
+    positions : ndarray (N, M, 3)
+        A copy with the filled gaps; longer gaps and gaps at the start or
+        end of the trial stay NaN.
+    report : list of GapReport
+        Every gap, filled or not.
+    """
+    if method not in ("cubic", "linear"):
+        raise FootmsInputError(f"gap_fill method {method!r} is unknown; use 'cubic' or 'linear'")
+    out = np.array(positions, dtype=float, copy=True)
+    report: list[GapReport] = []
+    missing = np.isnan(out).any(axis=2)
+    n = out.shape[0]
+    for j, name in enumerate(names):
+        col = missing[:, j]
+        if not col.any():
+            continue
+        seen = np.flatnonzero(~col)
+        spline = None
+        for a, b in _runs(col):
+            length = int(b - a)
+            interior = a > 0 and b < n
+            fill = interior and length <= max_frames and seen.size >= 2
+            if fill:
+                idx = np.arange(a, b)
+                if method == "linear" or seen.size < 4:
+                    for k in range(3):
+                        out[idx, j, k] = np.interp(time[idx], time[seen], out[seen, j, k])
+                else:
+                    if spline is None:
+                        from scipy.interpolate import CubicSpline
+
+                        spline = CubicSpline(time[seen], out[seen, j, :], axis=0)
+                    out[idx, j, :] = spline(time[idx])
+            report.append(GapReport(name, float(time[a]), float(time[b - 1]), length, bool(fill)))
+    return out, report
+
+
+# ------------------------------------------------------------------ frames
+def select_frames(trial: MarkerTrial, time_range: Optional[tuple[float, float]]) -> np.ndarray:
+    """Indices of the trial frames IK solves, with OpenSim's rule.
+
+    The requested range is clipped to the trial (with an :class:`IKWarning`);
+    the first and last frames are the rows nearest to the clipped start and
+    end times. A range that does not overlap the trial, or ends before it
+    starts, is a :class:`FootmsInputError` naming the file and both ranges.
+    """
+    t = trial.time
+    where = trial.source or "marker trial"
+    if t.size == 0:
+        raise FootmsInputError(f"{where}: the trial has no frames")
+    t_lo, t_hi = float(t[0]), float(t[-1])
+    if time_range is None:
+        return np.arange(t.size)
+    t0, t1 = float(time_range[0]), float(time_range[1])
+    if t1 < t0:
+        raise FootmsInputError(
+            f"{where}: IK time range {t0:g}-{t1:g} s ends before it starts; give start <= end"
+        )
+    eps = 1e-9
+    if t0 > t_hi + eps or t1 < t_lo - eps:
+        raise FootmsInputError(
+            f"{where}: IK time range {t0:g}-{t1:g} s does not overlap the trial's "
+            f"{t_lo:g}-{t_hi:g} s; fix the time range (setup/config or --start/--end)"
+        )
+    if (math.isfinite(t0) and t0 < t_lo - eps) or (math.isfinite(t1) and t1 > t_hi + eps):
+        warnings.warn(
+            f"{where}: IK time range {t0:g}-{t1:g} s extends beyond the trial's "
+            f"{t_lo:g}-{t_hi:g} s; solving {max(t0, t_lo):g}-{min(t1, t_hi):g} s",
+            IKWarning,
+            stacklevel=2,
+        )
+    start, end = max(t0, t_lo), min(t1, t_hi)
+    i0 = int(np.argmin(np.abs(t - start)))
+    i1 = int(np.argmin(np.abs(t - end)))
+    return np.arange(i0, i1 + 1)
+
+
+# ------------------------------------------------------------------ solver
+# ------------------------------------------------------- native compilation
+def _cache_dir() -> Path:
+    env = os.environ.get("FOOTMS_CACHE_DIR")
+    base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "footms"
+    return base / "casadi"
+
+
+def compile_function(f, flags: Sequence[str] = ("-O2",)):
+    """A natively compiled copy of CasADi Function ``f`` (C code, gcc), cached on disk.
+
+    The C source is generated by CasADi; its SHA-256 (with the flags) names
+    the shared library in ``$FOOTMS_CACHE_DIR/casadi`` (default
+    ``~/.cache/footms/casadi``), so a model and marker set compile once
+    (a few seconds) and later runs load the library. Returns ``None`` when
+    no C compiler is found or compilation fails (callers fall back to
+    CasADi's virtual machine, which gives identical numbers, slower).
+    """
+    import hashlib
+    import shutil
+    import subprocess
+    import tempfile
+
+    import casadi as ca
+
+    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
+    if not cc:
+        return None
+    with tempfile.TemporaryDirectory(prefix="footms-cg-") as tmp:
+        name = f.name()
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        cg.add(f)
+        cg.generate(tmp + os.sep)
+        src = Path(tmp) / f"{name}.c"
+        digest = hashlib.sha256(src.read_bytes() + " ".join(flags).encode()).hexdigest()[:24]
+        folder = _cache_dir()
+        lib = folder / f"{name}_{digest}.so"
+        if not lib.exists():
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                part = Path(tmp) / lib.name
+                subprocess.run([cc, "-fPIC", "-shared", *flags, str(src), "-o", str(part)],
+                               check=True, capture_output=True, timeout=600)
+                shutil.copy2(part, folder / (lib.name + f".{os.getpid()}.tmp"))
+                os.replace(folder / (lib.name + f".{os.getpid()}.tmp"), lib)
+            except (OSError, subprocess.SubprocessError):
+                return None
+    try:
+        return ca.external(f.name(), str(lib))
+    except RuntimeError:
+        return None
+
+
+class IKSolver:
+    """Per-frame weighted least squares on the compiled CasADi model.
+
+    The objective (see the module docstring) is minimised by
+    Levenberg–Marquardt with bounds (an active set for clamped
+    coordinates). One compiled CasADi function gives, for q and a frame's
+    observations, the objective, its gradient and the Gauss–Newton Hessian
+    ``J'WJ`` (sparse products done symbolically) plus the model marker
+    positions; it is evaluated into preallocated buffers, so an iteration
+    costs one function evaluation and a small dense Cholesky solve.
+
+    Parameters
+    ----------
+    model : Model
+    marker_names : sequence of str
+        Model markers to track (all must exist in ``model``).
+    marker_weights : sequence of float
+        Weight of each marker (>= 0).
+    coordinate_tasks : sequence of (coordinate name, weight)
+        Coordinates pulled towards a reference value (given per frame to
+        :meth:`solve`), weight per rad^2 or m^2.
+    kinematic_model : KinematicModel, optional
+        Reuse an existing symbolic model.
+    step_tolerance : float
+        Convergence when the estimated distance to the optimum (largest
+        coordinate step divided by one minus the observed linear
+        convergence rate) is below this, rad or m.
+    max_iterations : int
+        Per frame.
+    compile : bool
+        Compile the function to native code with a C compiler (see
+        :func:`compile_function`; cached on disk, a few seconds the first
+        time); falls back to CasADi's virtual machine when that fails.
+        Results are the same either way.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        marker_names: Sequence[str],
+        marker_weights: Sequence[float],
+        coordinate_tasks: Sequence[tuple[str, float]] = (),
+        kinematic_model=None,
+        step_tolerance: float = 1e-6,
+        max_iterations: int = 100,
+        compile: bool = False,
+    ) -> None:
+        from footms.kinematics import KinematicModel
+
+        self.model = model
+        self.km = kinematic_model if kinematic_model is not None else KinematicModel(model)
+        self.marker_names = list(marker_names)
+        unknown = [n for n in self.marker_names if n not in model.markers]
+        if unknown:
+            raise FootmsInputError(f"model '{model.name}' has no marker(s) {', '.join(unknown)}")
+        self.weights = np.asarray(marker_weights, dtype=float)
+        if self.weights.shape != (len(self.marker_names),) or (self.weights < 0).any():
+            raise ValueError("one non-negative weight per marker is needed")
+        coords = model.coordinates
+        self.nq = len(coords)
+        self.default_q = model.default_q()
+        self.locked = np.array([c.locked for c in coords], dtype=bool)
+        self.free = np.flatnonzero(~self.locked)
+        self._all_free = self.free.size == self.nq
+        self.lower = np.array([c.range[0] if c.clamped else -np.inf for c in coords], dtype=float)
+        self.upper = np.array([c.range[1] if c.clamped else np.inf for c in coords], dtype=float)
+        self._bounded = bool(np.isfinite(self.lower[self.free]).any()
+                             or np.isfinite(self.upper[self.free]).any())
+        names = model.coordinate_names
+        idx = np.array([names.index(n) for n, _ in coordinate_tasks], dtype=int)
+        w = np.array([float(w) for _, w in coordinate_tasks], dtype=float)
+        #: which tasks act (tasks on locked coordinates are dropped, as OpenSim does)
+        self.task_active = ~self.locked[idx] if idx.size else np.zeros(0, dtype=bool)
+        self.task_index = idx[self.task_active]
+        self.task_weight = w[self.task_active]
+        self._task_unique = np.unique(self.task_index).size == self.task_index.size
+        self.step_tolerance = float(step_tolerance)
+        self.max_iterations = int(max_iterations)
+        self.compiled = False
+        from scipy.linalg.lapack import dposv
+
+        self._dposv = dposv
+        self._build(compile)
+
+    # -- compiled function ------------------------------------------------
+    def _build(self, compile: bool = False) -> None:
+        """Build the evaluation of (cost, gradient, J'J, marker positions) at q.
+
+        Two forms give the same numbers. Compiled to native code, one
+        function computes everything (``J'J`` from the sparse Jacobian
+        symbolically). On CasADi's virtual machine it is faster to evaluate
+        only the marker positions and their sparse Jacobian and to form the
+        products with numpy.
+        """
+        import casadi as ca
+
+        km, nm, nq = self.km, len(self.marker_names), self.nq
+        q = km.q
+        mk = self.model.markers
+        pts = [km.point_expr(mk[n].body, mk[n].location) for n in self.marker_names]
+        x = ca.vertcat(*pts) if pts else ca.SX(0, 1)
+        Jx = ca.jacobian(x, q) if nm else ca.SX(0, nq)
+        self._q = np.zeros(nq)
+        self._obs = np.zeros(3 * nm)
+        self._s = np.zeros(3 * nm)
+        self._ref = np.zeros(self.task_index.size)
+        self._cost = np.zeros(1)
+        self._g = np.zeros(nq)
+        self._H = np.zeros((nq, nq))  # symmetric, so CasADi's column-major fill is fine
+        self._x = np.zeros(3 * nm)
+        self._full = False
+        if compile:
+            fc = compile_function(self._full_function(ca, q, x, Jx))
+            if fc is not None:
+                self._f, self.compiled, self._full = fc, True, True
+                self._bind(fc, (self._q, self._obs, self._s, self._ref),
+                           (self._cost, self._g, self._H, self._x))
+                return
+            warnings.warn("no C compiler or compilation failed; IK runs on CasADi's "
+                          "virtual machine (same results, slower)", IKWarning, stacklevel=3)
+        f = ca.Function("footms_ik_markers", [q], [ca.densify(x), Jx])
+        rows, cols = Jx.sparsity().get_triplet()
+        self._jflat = np.asarray(rows, dtype=int) * nq + np.asarray(cols, dtype=int)
+        self._jnz = np.zeros(Jx.nnz())
+        self._J = np.zeros((3 * nm, nq))
+        self._f = f
+        self._bind(f, (self._q,), (self._x, self._jnz))
+
+    def _full_function(self, ca, q, x, Jx):
+        """CasADi Function (q, obs, s, ref) -> (cost, gradient, J'J, x), all dense."""
+        nm, nq = len(self.marker_names), self.nq
+        obs = ca.SX.sym("obs", 3 * nm)
+        s = ca.SX.sym("s", 3 * nm)  # sqrt(w_i / W) per coordinate, 0 when missing
+        ref = ca.SX.sym("ref", self.task_index.size)
+        r = s * (x - obs)
+        J = ca.mtimes(ca.diag(s), Jx) if nm else Jx
+        cost = ca.dot(r, r)
+        grad = ca.mtimes(J.T, r)
+        H = ca.mtimes(J.T, J)
+        if self.task_index.size:
+            d = ca.vertcat(*[q[int(i)] for i in self.task_index]) - ref
+            wt = ca.DM(self.task_weight)
+            cost = cost + ca.dot(wt * d, d)
+            sel = ca.DM.zeros(nq, self.task_index.size)
+            for k, i in enumerate(self.task_index):
+                sel[int(i), k] = 1.0
+            grad = grad + ca.mtimes(sel, wt * d)
+            H = H + ca.mtimes(ca.mtimes(sel, ca.diag(wt)), sel.T)
+        return ca.Function("footms_ik_lsq", [q, obs, s, ref],
+                           [cost, ca.densify(grad), ca.densify(H), ca.densify(x)])
+
+    def _bind(self, f, args, results) -> None:
+        """Evaluate ``f`` straight from/into numpy buffers (CasADi >= 3.6), else via DM calls."""
+        self._args, self._results = args, results
+        try:
+            buf, trigger = f.buffer()
+            for i, a in enumerate(args):
+                buf.set_arg(i, memoryview(a))
+            for i, a in enumerate(results):
+                buf.set_res(i, memoryview(a.reshape(-1)))
+            self._buf, self._trigger = buf, trigger
+        except Exception:  # CasADi without Function.buffer: slower DM calls
+            self._buf = self._trigger = None
+
+    def _evaluate_into_buffers(self) -> None:
+        if self._trigger is not None:
+            self._trigger()
+            return
+        out = self._f(*self._args)
+        for a, o in zip(self._results, out):
+            if a is getattr(self, "_jnz", None):
+                a[:] = np.asarray(o.nonzeros())
+            else:
+                a.reshape(-1)[:] = np.asarray(o).reshape(-1, order="F")
+
+    def _call(self, q: np.ndarray) -> None:
+        """Objective, gradient and Gauss-Newton Hessian at q into ``_cost``, ``_g``, ``_H``, ``_x``."""
+        self._q[:] = q
+        self._evaluate_into_buffers()
+        if self._full:
+            return
+        J = self._J
+        J.flat[self._jflat] = self._jnz
+        s = self._s
+        r = s * (self._x - self._obs)
+        Js = s[:, None] * J
+        self._g[:] = Js.T @ r
+        self._H[:] = Js.T @ Js
+        cost = float(r @ r)
+        if self.task_index.size:
+            d = self._q[self.task_index] - self._ref
+            cost += float(self.task_weight @ (d * d))
+            p = self.task_index
+            if self._task_unique:
+                self._g[p] += self.task_weight * d
+                self._H[p, p] += self.task_weight
+            else:
+                np.add.at(self._g, p, self.task_weight * d)
+                np.add.at(self._H, (p, p), self.task_weight)
+        self._cost[0] = cost
+
+    def _set_frame(self, obs: np.ndarray, q_ref: Optional[np.ndarray]) -> None:
+        """Load a frame's observations (nm, 3) m and task references into the buffers."""
+        seen = np.isfinite(obs).all(axis=1)
+        w = np.where(seen, self.weights, 0.0)
+        wtot = w.sum()
+        s = np.sqrt(w / wtot) if wtot > 0 else np.zeros_like(w)
+        self._s[:] = np.repeat(s, 3)
+        self._obs[:] = np.where(seen[:, None], obs, 0.0).reshape(-1)
+        self._ref[:] = self._task_refs(q_ref)
+
+    def _task_refs(self, q_ref: Optional[np.ndarray]) -> np.ndarray:
+        if q_ref is None:
+            return self.default_q[self.task_index]
+        q_ref = np.asarray(q_ref, dtype=float)
+        return q_ref[self.task_active] if q_ref.size == self.task_active.size else q_ref
+
+    def objective(self, q: np.ndarray, obs: np.ndarray, q_ref: Optional[np.ndarray] = None) -> float:
+        """OpenSim's IK objective at q (twice Simbody's goal), see the module docstring.
+
+        ``obs`` (nm, 3) m, NaN for missing; ``q_ref`` the task references, rad/m.
+        """
+        self._set_frame(np.asarray(obs, dtype=float).reshape(-1, 3), q_ref)
+        self._call(np.asarray(q, dtype=float))
+        return float(self._cost[0])
+
+    def marker_positions(self, q: np.ndarray) -> np.ndarray:
+        """Model marker positions (nm, 3) in ground at q, m."""
+        self._call(np.asarray(q, dtype=float))
+        return self._x.reshape(-1, 3).copy()
+
+    # -- one frame --------------------------------------------------------
+    def _reduced(self) -> tuple[float, np.ndarray, np.ndarray]:
+        if self._all_free:
+            return float(self._cost[0]), self._g.copy(), self._H.copy()
+        f = self.free
+        return float(self._cost[0]), self._g[f], self._H[np.ix_(f, f)]
+
+    def solve(
+        self,
+        obs: np.ndarray,
+        q0: np.ndarray,
+        q_ref: Optional[np.ndarray] = None,
+        damping: float = 1e-8,
+    ) -> tuple[np.ndarray, int, bool]:
+        """Solve one frame.
+
+        Parameters
+        ----------
+        obs : ndarray (nm, 3)
+            Observed marker positions in ground, m (NaN: missing).
+        q0 : ndarray (nq,)
+            Initial guess, rad/m (locked coordinates are reset to default).
+        q_ref : ndarray (n_tasks,), optional
+            Reference values of the coordinate tasks (one per task given to
+            the constructor), rad/m; default: the coordinates' defaults.
+        damping : float
+            Initial Levenberg–Marquardt damping relative to max(diag(J'J)).
+
+        Returns
+        -------
+        q : ndarray (nq,), iterations : int, converged : bool
+            After the call :meth:`last_marker_positions` gives the model
+            markers at the returned q.
+        """
+        dposv = self._dposv
+        obs = np.asarray(obs, dtype=float).reshape(-1, 3)
+        q = np.array(q0, dtype=float, copy=True)
+        q[self.locked] = self.default_q[self.locked]
+        bounded = self._bounded
+        if bounded:
+            q = np.clip(q, self.lower, self.upper)
+        self._set_frame(obs, q_ref)
+        free, full = self.free, self._all_free
+        lo, hi = self.lower[free], self.upper[free]
+        self._call(q)
+        x_best = self._x.copy()
+        cost, g, H = self._reduced()
+        if H.size == 0 or not np.any(H):
+            self._x_last = x_best
+            return q, 0, True
+        qf = q.copy() if full else q[free]
+        eye = np.eye(H.shape[0])
+        hmax = max(float(H.diagonal().max()), 1e-12)
+        mu, nu = damping * hmax, 2.0
+        mu_small = 1e-3 * hmax
+        tol = self.step_tolerance
+        converged, it = False, 0
+        prev_size, rate = math.inf, 0.0
+        for it in range(1, self.max_iterations + 1):
+            A = H + mu * eye
+            g_use = g
+            if bounded:
+                active = ((qf <= lo) & (g > 0)) | ((qf >= hi) & (g < 0))
+                if active.any():
+                    A[active, :] = 0.0
+                    A[:, active] = 0.0
+                    A[active, active] = 1.0
+                    g_use = np.where(active, 0.0, g)
+            _, step, info = dposv(A, -g_use, overwrite_a=1, overwrite_b=1)
+            if info != 0:  # not positive definite: least squares
+                step = np.linalg.lstsq(H + mu * eye, -g_use, rcond=None)[0]
+            step = step.ravel()
+            if bounded:
+                qf_new = np.clip(qf + step, lo, hi)
+                actual = qf_new - qf
+            else:
+                qf_new = qf + step
+                actual = step
+            size = float(np.abs(actual).max())
+            # Gauss-Newton converges linearly; the distance to the optimum is
+            # about size / (1 - rate), rate estimated from successive steps.
+            if size / (1.0 - rate) < tol and mu <= mu_small:
+                # The (nearly undamped) step is below tolerance: qf is
+                # converged; skip evaluating the negligible step.
+                converged = True
+                break
+            if full:
+                self._call(qf_new)
+            else:
+                q[free] = qf_new
+                self._call(q)
+            cost_new = float(self._cost[0])
+            if cost_new <= cost:
+                predicted = -(2.0 * (g @ actual) + actual @ H @ actual)
+                rho = (cost - cost_new) / predicted if predicted > 0 else 1.0
+                qf = qf_new
+                cost, g, H = self._reduced()
+                x_best = self._x.copy()
+                mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                if mu <= mu_small and math.isfinite(prev_size) and prev_size > 0:
+                    rate = min(size / prev_size, 0.95)
+                prev_size = size
+                if size * rate / (1.0 - rate) < tol and size < tol:
+                    converged = True
+                    break
+            else:
+                mu *= nu
+                nu *= 2.0
+                if size < 1e-3 * tol:  # no decrease possible at this resolution
+                    converged = True
+                    break
+        if full:
+            q = qf
+        else:
+            q[free] = qf
+        self._x_last = x_best
+        return q, it, converged
+
+    def last_marker_positions(self) -> np.ndarray:
+        """Model markers (nm, 3) in ground, m, at the q the last :meth:`solve` returned."""
+        return self._x_last.reshape(-1, 3)
+
+    def squared_errors(self, q: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Squared distance of each model marker to its observation, m^2 (NaN if missing)."""
+        return np.sum((self.marker_positions(q) - np.asarray(obs).reshape(-1, 3)) ** 2, axis=1)
+
+
+# ---------------------------------------------------------------- driver
+def _coordinate_reference(
+    tasks: Sequence[IKCoordinateTask], model: Model, coordinate_table, times: np.ndarray,
+    source: object,
+) -> np.ndarray:
+    """Reference values (N, n_tasks) of the coordinate tasks at ``times``, rad/m."""
+    out = np.zeros((times.size, len(tasks)))
+    spline_cache = {}
+    for k, t in enumerate(tasks):
+        if t.value_type == "manual_value":
+            out[:, k] = t.value
+        elif t.value_type == "default_value":
+            out[:, k] = model.coordinate(t.name).default_value
+        else:  # from_file
+            if coordinate_table is None:
+                raise FootmsInputError(
+                    f"{source}: coordinate task {t.name!r} takes its value from a file but no "
+                    "coordinate_file is given; set coordinate_file or change value_type"
+                )
+            if not coordinate_table.has_column(t.name):
+                raise FootmsInputError(
+                    f"{coordinate_table.source or 'coordinate file'}: no column {t.name!r} for "
+                    "the coordinate task; add it or change the task's value_type"
+                )
+            if t.name not in spline_cache:
+                from scipy.interpolate import make_interp_spline
+
+                tt = coordinate_table.time
+                y = coordinate_table.column(t.name)
+                coord = model.coordinate(t.name)
+                if coord.motion_type == "rotational" and coordinate_table.in_degrees is not False:
+                    y = np.radians(y)  # OpenSim converts degrees to radians
+                k_deg = min(5, tt.size - 1)
+                spline_cache[t.name] = make_interp_spline(tt, y, k=k_deg) if k_deg >= 1 else (
+                    lambda x, v=float(y[0]): np.full_like(x, v))
+            out[:, k] = spline_cache[t.name](times)
+    return out
+
+
+def _listed(names: Sequence[str]) -> str:
+    names = list(names)
+    more = len(names) - _MAX_LISTED
+    return ", ".join(names[:_MAX_LISTED]) + (f" and {more} more" if more > 0 else "")
+
+
+def _option(explicit, setup: Optional[IKSetup], key: str, default):
+    if explicit is not None:
+        return explicit
+    if setup is not None and key in setup.options:
+        return setup.options[key]
+    return default
+
+
+def run_ik(
+    model: Model,
+    trial: MarkerTrial,
+    setup: Optional[IKSetup] = None,
+    *,
+    time_range: Optional[tuple[float, float]] = None,
+    on_missing_marker: Optional[str] = None,
+    gap_fill_frames: Optional[int] = None,
+    gap_fill_method: Optional[str] = None,
+    coordinate_table=None,
+    kinematic_model=None,
+    initial_q: Optional[np.ndarray] = None,
+    progress: Optional[ProgressCallback] = None,
+    step_tolerance: float = 1e-6,
+    compile: bool = False,
+) -> IKResult:
+    """Run IK over a marker trial.
+
+    Parameters
+    ----------
+    model : Model
+    trial : MarkerTrial
+        Marker positions in the model's ground frame, m.
+    setup : IKSetup, optional
+        Tasks and settings (from an OpenSim setup XML or footms YAML). When
+        absent, or when it has no marker task, every trial marker that is in
+        the model is tracked with weight 1 (OpenSim's default).
+    time_range : (float, float), optional
+        Overrides the setup's time range, s.
+    on_missing_marker : {'warn', 'error'}
+        Trial markers absent from the model: ignored with one warning
+        listing them (default) or an error.
+    gap_fill_frames : int
+        Fill interior gaps up to this many frames (default 0: none, as
+        OpenSim); longer gaps drop the marker for those frames.
+    gap_fill_method : {'cubic', 'linear'}
+    coordinate_table : footms.io.storage.Table, optional
+        Coordinate values for ``from_file`` tasks (else read from the
+        setup's ``coordinate_file``).
+    kinematic_model : KinematicModel, optional
+        Reuse compiled functions.
+    initial_q : ndarray (nq,), optional
+        Start of the first frame (default: the model's default pose).
+    progress : callable(done, total), optional
+        Called as frames are solved.
+    step_tolerance : float
+        Per-frame convergence tolerance on the estimated distance of q to
+        the optimum, rad/m (1e-6 rad = 6e-5 deg: far below what OpenSim's
+        accuracy 1e-5 achieves; see :class:`IKSolver`).
+    compile : bool
+        Compile the objective to native code (see :class:`IKSolver`).
+
+    Returns
+    -------
+    IKResult
+    """
+    src = trial.source or "marker trial"
+    on_missing = _option(on_missing_marker, setup, "on_missing_marker", "warn")
+    if on_missing not in ("warn", "error"):
+        raise FootmsInputError(f"on_missing_marker {on_missing!r} must be 'warn' or 'error'")
+    gap_cfg = _option(None, setup, "gap_fill", {}) or {}
+    if not isinstance(gap_cfg, dict):
+        raise FootmsInputError("gap_fill must be a mapping {max_frames: n, method: cubic|linear}")
+    max_gap = int(gap_fill_frames if gap_fill_frames is not None else gap_cfg.get("max_frames", 0))
+    method = str(gap_fill_method or gap_cfg.get("method", "cubic"))
+
+    # Markers: OpenSim tracks trial markers that have an applied task (or all,
+    # when there is no marker task) and exist in the model, in trial order.
+    weights = setup.marker_weights() if setup is not None else {}
+    in_model = set(model.markers)
+    ignored = [n for n in trial.marker_names if n not in in_model]
+    if ignored:
+        msg = (f"{src}: {len(ignored)} trial marker(s) are not in model '{model.name}': "
+               f"{_listed(ignored)}")
+        if on_missing == "error":
+            raise FootmsInputError(msg + "; remove them from the trial, add them to the model, "
+                                   "or set on_missing_marker: warn to ignore them")
+        warnings.warn(msg + "; they are ignored", IKWarning, stacklevel=2)
+    if weights:
+        missing_trial = [n for n, w in weights.items() if n not in trial.marker_names]
+        if missing_trial:
+            warnings.warn(
+                f"{src}: {len(missing_trial)} marker(s) with a weight are not in the trial: "
+                f"{_listed(missing_trial)}; they are not tracked",
+                IKWarning, stacklevel=2,
+            )
+        used = [n for n in trial.marker_names if n in weights and n in in_model]
+    else:
+        missing_trial = []
+        used = [n for n in trial.marker_names if n in in_model]
+    w_used = np.array([weights.get(n, 1.0) for n in used], dtype=float)
+    if not used:
+        raise FootmsInputError(
+            f"{src}: no trial marker matches a tracked model marker of '{model.name}'; "
+            "check the marker names (trial and model) and the marker tasks"
+        )
+
+    # Frames, gaps.
+    tr = setup.time_range if (time_range is None and setup is not None) else time_range
+    frames = select_frames(trial, tr)
+    cols = [trial.marker_names.index(n) for n in used]
+    pos_all, gap_report = fill_gaps(trial.time, trial.positions[:, cols, :], used, max_gap, method)
+    t_sel = trial.time[frames]
+    gap_report = [g for g in gap_report  # gaps that touch the solved frames
+                  if g.end_time >= t_sel[0] - 1e-12 and g.start_time <= t_sel[-1] + 1e-12]
+    dropped = [g for g in gap_report if not g.filled]
+    if gap_report:
+        n_fill = sum(g.n_frames for g in gap_report if g.filled)
+        n_drop = sum(g.n_frames for g in dropped)
+        detail = _listed([f"{g.marker} {g.start_time:g}-{g.end_time:g} s ({g.n_frames} fr"
+                          f"{', filled' if g.filled else ', dropped'})" for g in gap_report])
+        warnings.warn(
+            f"{src}: marker gaps in the IK frames: {n_fill} marker-frame(s) gap-filled "
+            f"(gaps up to {max_gap} frames, {method}), {n_drop} dropped: {detail}",
+            IKWarning, stacklevel=2,
+        )
+    obs_all = pos_all[frames]
+
+    # Coordinate tasks.
+    ctasks = setup.applied_coordinate_tasks() if setup is not None else []
+    for t in ctasks:
+        model.coordinate(t.name)  # raises naming the coordinate
+    if coordinate_table is None and setup is not None and setup.coordinate_file is not None and any(
+            t.value_type == "from_file" for t in ctasks):
+        from footms.io.storage import read_storage
+
+        coordinate_table = read_storage(setup.coordinate_file)
+    q_ref_all = _coordinate_reference(ctasks, model, coordinate_table, t_sel, setup.source if setup else src)
+
+    solver = IKSolver(model, used, w_used, [(t.name, t.weight) for t in ctasks],
+                      kinematic_model=kinematic_model, step_tolerance=step_tolerance,
+                      compile=compile)
+    names = model.coordinate_names
+
+    n = frames.size
+    Q = np.zeros((n, solver.nq))
+    errs = np.full((n, len(used)), np.nan)
+    its = np.zeros(n, dtype=int)
+    conv = np.zeros(n, dtype=bool)
+    q = np.array(initial_q if initial_q is not None else model.default_q(), dtype=float)
+    every = max(1, n // 100)
+    t_start = _time.perf_counter()
+    for i in range(n):
+        obs = obs_all[i]
+        # Warm start: the previous frames' solutions extrapolated (quadratic).
+        if i >= 3:
+            start = 3.0 * (Q[i - 1] - Q[i - 2]) + Q[i - 3]
+        elif i == 2:
+            start = 2.0 * Q[i - 1] - Q[i - 2]
+        else:
+            start = q
+        q, its[i], conv[i] = solver.solve(obs, start, q_ref_all[i], damping=1e-3 if i == 0 else 1e-8)
+        Q[i] = q
+        errs[i] = np.sqrt(np.sum((solver.last_marker_positions() - obs) ** 2, axis=1))
+        if progress is not None and ((i + 1) % every == 0 or i + 1 == n):
+            progress(i + 1, n)
+    seconds = _time.perf_counter() - t_start
+    if not conv.all():
+        bad = t_sel[~conv]
+        warnings.warn(f"{src}: IK did not converge in {bad.size} frame(s) (first at t = {bad[0]:g} s)",
+                      IKWarning, stacklevel=2)
+
+    sq = np.nan_to_num(errs**2)  # OpenSim: a missing marker contributes 0
+    total = sq.sum(axis=1)
+    rms = np.sqrt(total / len(used))
+    worst = np.argmax(sq, axis=1)
+    coords = model.coordinates
+    return IKResult(
+        time=t_sel.copy(),
+        q=Q,
+        coordinate_names=list(names),
+        motion_types=[c.motion_type for c in coords],
+        units=coordinate_units(model),
+        marker_names=used,
+        marker_weights=w_used,
+        marker_errors=errs,
+        total_squared_error=total,
+        marker_error_rms=rms,
+        marker_error_max=np.sqrt(sq.max(axis=1)),
+        max_error_marker=[used[k] for k in worst],
+        iterations=its,
+        converged=conv,
+        ignored_trial_markers=ignored,
+        missing_trial_markers=missing_trial,
+        gaps=gap_report,
+        seconds=seconds,
+        name=(setup.name if setup is not None else None) or (Path(str(src)).stem if trial.source else "ik"),
+    )
+
+
+# ---------------------------------------------------------------- writers
+def write_ik_motion(path: str | os.PathLike[str], result: IKResult) -> Path:
+    """Write the motion as OpenSim's IK tool does (.mot, ``inDegrees=yes``).
+
+    Columns: ``time`` (s) then every coordinate in model order; coordinates
+    of motion type rotational in degrees, the others as they are (m; a
+    coupled coordinate in its own unit), as OpenSim's Kinematics reporter.
+    """
+    from footms.io.storage import Table, write_mot
+
+    data = np.column_stack([result.time, result.q_degrees()])
+    table = Table(columns=["time", *result.coordinate_names], data=data, name="Coordinates",
+                  in_degrees=True)
+    return write_mot(path, table)
+
+
+def write_marker_errors(path: str | os.PathLike[str], result: IKResult) -> Path:
+    """Write OpenSim's ``<name>_ik_marker_errors.sto``.
+
+    Columns ``time`` (s), ``total_squared_error`` (m^2), ``marker_error_RMS``
+    (m) and ``marker_error_max`` (m), one row per frame.
+    """
+    from footms.io.storage import Table, write_sto
+
+    data = np.column_stack([result.time, result.total_squared_error, result.marker_error_rms,
+                            result.marker_error_max])
+    table = Table(columns=["time", "total_squared_error", "marker_error_RMS", "marker_error_max"],
+                  data=data, name="Model Marker Errors from IK", in_degrees=False)
+    return write_sto(path, table)
+
+
+def write_marker_error_summary(path: str | os.PathLike[str], result: IKResult) -> Path:
+    """Write per-marker errors as CSV: marker, weight, rms_m, max_m, frames_seen, frames_missing.
+
+    RMS and max are over the frames in which the marker was seen (after gap
+    filling), m.
+    """
+    from footms.io.atomic import atomic_write_text
+
+    seen = np.isfinite(result.marker_errors)
+    rms, mx = result.per_marker_rms(), result.per_marker_max()
+    lines = ["marker,weight,rms_m,max_m,frames_seen,frames_missing"]
+    for k, name in enumerate(result.marker_names):
+        lines.append(f"{name},{result.marker_weights[k]:.9g},{rms[k]:.9g},{mx[k]:.9g},"
+                     f"{int(seen[:, k].sum())},{int((~seen[:, k]).sum())}")
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def write_frame_errors_csv(path: str | os.PathLike[str], result: IKResult) -> Path:
+    """Write per-frame errors as CSV with the worst marker's name and each marker's error (m)."""
+    from footms.io.atomic import atomic_write_text
+
+    head = ["time", "total_squared_error", "marker_error_RMS", "marker_error_max", "max_error_marker",
+            *result.marker_names]
+    lines = [",".join(head)]
+    for i in range(result.n_frames):
+        row = [f"{result.time[i]:.9g}", f"{result.total_squared_error[i]:.9g}",
+               f"{result.marker_error_rms[i]:.9g}", f"{result.marker_error_max[i]:.9g}",
+               result.max_error_marker[i]]
+        row += ["" if not np.isfinite(e) else f"{e:.9g}" for e in result.marker_errors[i]]
+        lines.append(",".join(row))
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def write_ik_outputs(out_dir: str | os.PathLike[str], result: IKResult,
+                     motion_file: Optional[str | os.PathLike[str]] = None) -> dict[str, Path]:
+    """Write the .mot, OpenSim's marker-error .sto and footms' CSVs into ``out_dir``.
+
+    Returns ``{'motion', 'marker_errors', 'marker_errors_csv', 'marker_summary'}`` paths.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mot = Path(motion_file) if motion_file is not None else out / f"{result.name}_ik.mot"
+    if not mot.is_absolute():
+        mot = out / mot
+    return {
+        "motion": write_ik_motion(mot, result),
+        "marker_errors": write_marker_errors(out / f"{result.name}_ik_marker_errors.sto", result),
+        "marker_errors_csv": write_frame_errors_csv(out / f"{result.name}_ik_marker_errors.csv", result),
+        "marker_summary": write_marker_error_summary(
+            out / f"{result.name}_ik_marker_errors_per_marker.csv", result),
+    }
+
+
+def run_ik_files(
+    model_file: "str | os.PathLike[str] | Model",
+    trial_file: str | os.PathLike[str],
+    *,
+    setup_file: Optional[str | os.PathLike[str]] = None,
+    config_file: Optional[str | os.PathLike[str]] = None,
+    out_dir: Optional[str | os.PathLike[str]] = None,
+    time_range: Optional[tuple[Optional[float], Optional[float]]] = None,
+    on_missing_marker: Optional[str] = None,
+    gap_fill_frames: Optional[int] = None,
+    progress: Optional[ProgressCallback] = None,
+    compile: bool = False,
+) -> tuple[IKResult, dict[str, Path]]:
+    """Read model, trial and settings, run IK and write the outputs (the CLI's job).
+
+    ``model_file`` is an .osim path or an already loaded :class:`Model`.
+
+    ``time_range`` entries that are None keep the setup's value. Outputs go
+    to ``out_dir`` (default: the current folder), named after the trial:
+    ``<trial>_ik.mot``, ``<trial>_ik_marker_errors.sto`` (OpenSim's
+    columns), ``<trial>_ik_marker_errors.csv`` (per frame, with the worst
+    marker and every marker's error) and
+    ``<trial>_ik_marker_errors_per_marker.csv``.
+    """
+    from footms.io.osim import read_osim
+    from footms.io.setup_xml import read_ik_config, read_ik_setup
+    from footms.io.trc import read_trc
+
+    if setup_file is not None and config_file is not None:
+        raise FootmsInputError("give either an OpenSim setup XML or a footms YAML config, not both")
+    setup = None
+    if setup_file is not None:
+        setup = read_ik_setup(setup_file)
+    elif config_file is not None:
+        setup = read_ik_config(config_file)
+    model = model_file if isinstance(model_file, Model) else read_osim(model_file)
+    trial = read_trc(trial_file)
+    tr = None
+    if time_range is not None and any(v is not None for v in time_range):
+        base = setup.time_range if setup is not None else (-math.inf, math.inf)
+        tr = (base[0] if time_range[0] is None else float(time_range[0]),
+              base[1] if time_range[1] is None else float(time_range[1]))
+    result = run_ik(model, trial, setup, time_range=tr, on_missing_marker=on_missing_marker,
+                    gap_fill_frames=gap_fill_frames, progress=progress, compile=compile)
+    result.name = Path(trial_file).stem
+    paths = write_ik_outputs(out_dir if out_dir is not None else Path.cwd(), result)
+    return result, paths
