@@ -15,6 +15,7 @@ COMMANDS = [
     ("cli.scale_cmd", "scale"),
     ("cli.ik_cmd", "ik"),
     ("cli.id_cmd", "inverse_dynamics"),
+    ("cli.convert_cmd", "convert"),
 ]
 
 

@@ -121,28 +121,10 @@ def tree_order(model: Model) -> list[str]:
 def opensim_motion_type(model: Model, name: str) -> str:
     """OpenSim's ``Coordinate::getMotionType`` ('rotational', 'translational', 'coupled').
 
-    For a CustomJoint OpenSim looks at every transform axis using the
-    coordinate: a LinearFunction of slope +-1 makes it rotational (axes 1-3)
-    or translational (axes 4-6), the last such axis winning; any other
-    function makes it coupled unless a pure axis was found. So the knee of
-    Gait2392 (rotation3 = knee_angle, translations = splines of it) is
-    rotational. Other joint types: as their coordinates' ``motion_type``.
+    The reader sets it as OpenSim decides it (see
+    :func:`footms.io.osim.read_osim`): Gait2392's knee angle is rotational.
     """
-    from footms.model.functions import LinearFunction
-
-    joint = model.joint_of_coordinate(name)
-    if joint.type != "CustomJoint":
-        return model.coordinate(name).motion_type
-    mt = None
-    for j, ta in enumerate(joint.transform_axes[:6]):
-        if name not in ta.coordinates:
-            continue
-        f = ta.function
-        if isinstance(f, LinearFunction) and f.slope in (1.0, -1.0):
-            mt = "rotational" if j < 3 else "translational"
-        elif mt is None:
-            mt = "coupled"
-    return mt or "coupled"
+    return model.coordinate(name).motion_type
 
 
 def generalized_force_labels(model: Model, names: Sequence[str]) -> list[str]:
