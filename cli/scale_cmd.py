@@ -1,0 +1,89 @@
+"""`footms scale`: scale a generic model to a subject (OpenSim Scale Tool semantics)."""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Optional
+
+import click
+
+from footms.io.errors import FootmsInputError
+
+from .common import load_model
+
+
+@click.command("scale")
+@click.argument("model_file")
+@click.argument("static_trc", type=click.Path(exists=True, dir_okay=False))
+@click.option("--setup", "setup_file", type=click.Path(exists=True, dir_okay=False),
+              help="OpenSim Scale Tool setup (.xml).")
+@click.option("--config", "config_file", type=click.Path(exists=True, dir_okay=False),
+              help="footms YAML config with a 'scale:' section.")
+@click.option("--mass", type=float, default=None, help="Subject mass, kg (overrides the setup).")
+@click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
+              help="Scaled model to write (.osim); default <setup name>_scaled.osim here.")
+@click.option("--scaled-only", type=click.Path(dir_okay=False), default=None,
+              help="Also write the model after scaling, before marker placement.")
+@click.option("--exclude", multiple=True,
+              help="Body kept at scale factor 1 (repeat). Default: the personalized foot segments.")
+@click.option("--scale-all", is_flag=True, help="Exclude no body (also scale the personalized foot).")
+@click.option("--solver", type=click.Choice(["opensim", "exact"]), default=None,
+              help="Static-pose IK: as OpenSim's assembler stops (default) or fully converged.")
+@click.option("--no-placement", is_flag=True, help="Skip marker placement.")
+def scale(model_file: str, static_trc: str, setup_file: Optional[str], config_file: Optional[str],
+          mass: Optional[float], out: Optional[str], scaled_only: Optional[str],
+          exclude: tuple[str, ...], scale_all: bool, solver: Optional[str], no_placement: bool) -> None:
+    """Scale MODEL_FILE to the subject of STATIC_TRC.
+
+    MODEL_FILE is an .osim path or an embedded model name (gait2392).
+    STATIC_TRC (the static trial) is used for the measurements and for the
+    marker placement, whatever marker files the setup names. Give the
+    settings with --setup (OpenSim XML) or --config (footms YAML). Writes
+    the scaled model, <stem>_scale_factors.csv (body, x, y, z, source) and,
+    when markers were placed, <stem>_static_pose.mot.
+    """
+    from footms.io.setup_xml import read_scale_setup
+    from footms.io.trc import read_trc
+    from footms.leg.scale import read_scale_config, scale_subject, write_scale_outputs
+
+    if (setup_file is None) == (config_file is None):
+        raise click.UsageError("give exactly one of --setup SETUP.xml or --config CONFIG.yaml")
+    if scale_all and exclude:
+        raise click.UsageError("--scale-all and --exclude contradict each other")
+    model = load_model(model_file)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            setup = read_scale_setup(setup_file) if setup_file else read_scale_config(config_file)
+            if no_placement:
+                setup.placer = None
+            if solver is not None and setup.placer is not None:
+                setup.placer.solver = solver
+            trial = read_trc(static_trc)
+            excl = [] if scale_all else (list(exclude) if exclude else None)
+            result = scale_subject(setup, model=model, trial=trial, mass=mass, exclude=excl)
+            target = Path(out) if out else Path(f"{setup.name or 'model'}_scaled.osim")
+            if target.parent and not target.parent.exists():
+                target.parent.mkdir(parents=True, exist_ok=True)
+            written = write_scale_outputs(result, target, scaled_only)
+    except FootmsInputError as e:
+        raise click.ClickException(str(e)) from None
+    for w in caught:
+        click.echo(f"warning: {w.message}", err=True)
+
+    for m in result.measurements:
+        if m.used:
+            click.echo(f"measurement {m.name}: factor {m.factor:.6f} "
+                       f"({len(m.pairs)} pair(s)) -> {', '.join(m.bodies)}")
+        else:
+            click.echo(f"measurement {m.name}: not used ({m.problem})")
+    if result.excluded:
+        click.echo("kept at factor 1: " + ", ".join(result.excluded))
+    click.echo(f"mass: {result.mass_before:.4f} kg -> {result.mass_after:.4f} kg")
+    p = result.placement
+    if p is not None:
+        click.echo(f"static pose at t = {p.time:g} s: marker error RMS {1000 * p.rms:.2f} mm, "
+                   f"max {1000 * p.max:.2f} mm ({p.worst_marker}); moved {len(p.moved)} markers"
+                   + (f"; deleted {len(p.deleted)} absent from the trial" if p.deleted else ""))
+    for kind, path in written.items():
+        click.echo(f"wrote {kind}: {path}")

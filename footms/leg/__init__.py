@@ -1,0 +1,1 @@
+"""The generic leg: scaling to a subject (OpenSim Scale Tool semantics) and attaching the foot."""

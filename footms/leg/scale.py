@@ -1,0 +1,1486 @@
+"""Scale a generic model to a subject with OpenSim's Scale Tool semantics.
+
+The three steps of OpenSim's ``ScaleTool`` (``GenericModelMaker``,
+``ModelScaler``, ``MarkerPlacer``), as pure functions on model copies:
+
+1. :func:`update_marker_set` replaces the model's markers by a marker set
+   (``Model::updateMarkerSet``: a marker of the same name is replaced, the
+   others are appended).
+2. :func:`compute_scale_factors` makes one ``(sx, sy, sz)`` per body
+   (ground included) from the measurements and manual scales in
+   ``scaling_order``; :func:`scale_model` applies them
+   (``Model::scale``):
+
+   * body mass centres, mesh ``scale_factors``, marker and path-point
+     locations and joint offset-frame translations are multiplied
+     element-wise by the factors of the body they are fixed to;
+   * a CustomJoint's translation functions are wrapped in a
+     ``MultiplierFunction`` whose scale is ``|axis| . factors`` of the
+     joint's parent body (an existing MultiplierFunction has its scale
+     multiplied; a ``LinearFunction`` with slope 1 and intercept 0 is a
+     degree of freedom and is left alone);
+   * a MovingPathPoint's location functions are wrapped in a
+     ``MultiplierFunction`` with the factor of their axis (only the
+     components that depend on a coordinate, as OpenSim);
+   * inertia follows ``Body::scaleInertialProperties`` (uniform factors:
+     times s^2; otherwise OpenSim's cylinder approximation);
+     ``preserve_mass_distribution`` false also multiplies masses by
+     ``sx*sy*sz``; then, with a subject mass, every mass and inertia is
+     multiplied by ``subject mass / model mass``;
+   * each muscle's optimal fibre length and tendon slack length are
+     multiplied by (muscle-tendon length after / before) at the default
+     pose (``extendPostScale`` of all fibre-length muscles; a
+     ``RigidTendonMuscle`` is left alone, as in OpenSim).
+
+   A measurement factor is the mean over its marker pairs of (distance of
+   the experimental markers, averaged over the frames of the time range /
+   distance of the model markers at the default pose). It is applied to the
+   listed axes of the listed bodies; a manual scale sets all three factors.
+
+3. :func:`place_markers` solves one frame of IK on the scaled model (the
+   static trial averaged over the time range; marker weights and
+   coordinate tasks from the IK task set; OpenSim's objective, see
+   :mod:`footms.analyses.ik`) and moves every non-fixed marker to its
+   experimental position expressed in its body at that pose
+   (:func:`register_markers`). Markers absent from the static trial are
+   deleted first (``deleteUnusedMarkers``). By default the pose is found
+   the way OpenSim's AssemblySolver finds it (:func:`simbody_lbfgs`:
+   Simbody's L-BFGS from the default pose, stopped at accuracy 1e-4),
+   because OpenSim stops well before the weakly weighted coordinates
+   (e.g. lumbar) converge and the placed markers inherit that pose.
+
+footms addition: the personalized foot segments (``talus``,
+``calcaneus``, ``midfoot``, ``forefoot``, ``toes`` of a side that has the
+personalized foot, i.e. ``calcaneus_<s>``, ``midfoot_<s>`` or
+``forefoot_<s>`` bodies) keep factor 1 by default: their geometry comes
+from the subject's CT (:func:`personalized_foot_bodies`). Gait2392's
+``talus_r``/``calcn_r``/``toes_r`` are generic and are scaled.
+
+Where footms differs from OpenSim, only for input OpenSim cannot use: a
+marker pair distance averages the frames where both markers are seen
+(OpenSim gives NaN and drops the measurement); the static-pose target
+averages the frames where a marker is seen (OpenSim's table average
+propagates NaN and drops the marker from the IK). A unit factor leaves a
+function unwrapped (OpenSim wraps it in a MultiplierFunction with scale 1:
+the same numbers).
+
+Units: SI (m, kg, rad) throughout; experimental marker data in metres (the
+TRC reader converts).
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from footms.io.errors import FootmsInputError
+from footms.io.setup_xml import IKCoordinateTask, IKMarkerTask
+from footms.io.trc import MarkerTrial
+from footms.model import Marker, Model, MovingPathPoint
+from footms.model.functions import LinearFunction, MultiplierFunction
+
+__all__ = [
+    "Measurement",
+    "ManualScale",
+    "ModelScalerSettings",
+    "MarkerPlacerSettings",
+    "ScaleSetup",
+    "MeasurementResult",
+    "PlacementResult",
+    "ScaleResult",
+    "ScaleWarning",
+    "FOOT_SEGMENTS",
+    "personalized_foot_bodies",
+    "read_marker_set",
+    "update_marker_set",
+    "frame_range",
+    "measurement_scale_factor",
+    "compute_scale_factors",
+    "scale_inertia",
+    "scale_model",
+    "static_pose_targets",
+    "place_markers",
+    "register_markers",
+    "simbody_lbfgs",
+    "write_static_pose",
+    "scale_subject",
+    "scale_setup_from_mapping",
+    "read_scale_config",
+    "load_scale_setup",
+    "scale_factor_table",
+    "write_scale_outputs",
+]
+
+#: segments of the personalized five-segment foot (bodies ``<segment>_r``/``_l``)
+FOOT_SEGMENTS = ("talus", "calcaneus", "midfoot", "forefoot", "toes")
+#: segments that only the personalized foot has (they mark a side as personalized)
+_FOOT_MARKERS = ("calcaneus", "midfoot", "forefoot")
+_UNITY = np.ones(3)
+#: SimTK's default tolerance of isNumericallyEqual for doubles (Eps^(7/8))
+_SIGNIFICANT = np.finfo(float).eps ** 0.875
+#: muscle types whose extendPostScale rescales fibre and tendon lengths
+_POSTSCALE_MUSCLES = (
+    "Thelen2003Muscle",
+    "Millard2012EquilibriumMuscle",
+    "Millard2012AccelerationMuscle",
+    "Schutte1993Muscle_Deprecated",
+    "Delp1990Muscle_Deprecated",
+    "DeGrooteFregly2016Muscle",
+)
+_SCALING_ORDER = {"measurements": "measurements", "manualscale": "manualScale",
+                  "manual_scale": "manualScale", "manual": "manualScale"}
+
+
+class ScaleWarning(UserWarning):
+    """A recoverable problem while scaling (unused measurement, moved markers, ...)."""
+
+
+# ----------------------------------------------------------------- settings
+@dataclass
+class Measurement:
+    """A ``Measurement``: marker pairs whose distance ratio scales body axes.
+
+    ``body_scales`` maps a body to the axes it is scaled along (a string of
+    ``X``, ``Y``, ``Z``, e.g. ``"XYZ"``).
+    """
+
+    name: str
+    marker_pairs: list[tuple[str, str]] = field(default_factory=list)
+    body_scales: dict[str, str] = field(default_factory=dict)
+    apply: bool = True
+
+
+@dataclass
+class ManualScale:
+    """A ``Scale`` of the ModelScaler's ScaleSet: factors (3,) for ``body``."""
+
+    body: str
+    factors: np.ndarray = field(default_factory=lambda: np.ones(3))
+    apply: bool = True
+
+    def __post_init__(self) -> None:
+        self.factors = np.asarray(self.factors, dtype=float).reshape(3)
+
+
+@dataclass
+class ModelScalerSettings:
+    """Settings of OpenSim's ``ModelScaler`` (file paths absolute or ``None``).
+
+    ``time_range`` is in s; OpenSim's default ``(-1, -1)`` selects the first
+    frame. ``scaling_order`` holds ``'measurements'`` and ``'manualScale'``.
+    """
+
+    apply: bool = True
+    scaling_order: list[str] = field(default_factory=lambda: ["measurements"])
+    measurements: list[Measurement] = field(default_factory=list)
+    manual_scales: list[ManualScale] = field(default_factory=list)
+    marker_file: Optional[Path] = None
+    time_range: tuple[float, float] = (-1.0, -1.0)
+    preserve_mass_distribution: bool = False
+    output_model_file: Optional[Path] = None
+    output_scale_file: Optional[Path] = None
+
+
+@dataclass
+class MarkerPlacerSettings:
+    """Settings of OpenSim's ``MarkerPlacer``.
+
+    ``tasks`` are :class:`~footms.io.setup_xml.IKMarkerTask` and
+    :class:`~footms.io.setup_xml.IKCoordinateTask` (weights dimensionless,
+    coordinate values SI). ``max_marker_movement`` is in the units of the
+    marker file (OpenSim's convention; negative: no check, only a warning
+    is ever given).
+
+    ``solver``: ``'opensim'`` finds the static pose as OpenSim's
+    AssemblySolver does (Simbody's L-BFGS from the default pose, stopped at
+    ``accuracy``, 1e-4 in the MarkerPlacer), which reproduces OpenSim's
+    placed markers; ``'exact'`` solves the same objective to convergence
+    (Levenberg-Marquardt of :class:`footms.analyses.ik.IKSolver`). OpenSim
+    stops early on this ill-conditioned problem: on Gait2392/subject01 the
+    two poses differ by up to 0.6 deg (lumbar) and the placed markers by up
+    to 8 mm.
+    """
+
+    apply: bool = True
+    tasks: list = field(default_factory=list)
+    marker_file: Optional[Path] = None
+    coordinate_file: Optional[Path] = None
+    time_range: tuple[float, float] = (-1.0, -1.0)
+    output_motion_file: Optional[Path] = None
+    output_model_file: Optional[Path] = None
+    output_marker_file: Optional[Path] = None
+    max_marker_movement: float = -1.0
+    move_model_markers: bool = True
+    solver: str = "opensim"
+    accuracy: float = 1e-4
+
+    @property
+    def marker_tasks(self) -> list[IKMarkerTask]:
+        return [t for t in self.tasks if isinstance(t, IKMarkerTask)]
+
+    @property
+    def coordinate_tasks(self) -> list[IKCoordinateTask]:
+        return [t for t in self.tasks if isinstance(t, IKCoordinateTask)]
+
+
+@dataclass
+class ScaleSetup:
+    """A Scale Tool setup (OpenSim XML or footms YAML).
+
+    ``mass`` in kg (``<= 0``: keep the model's total mass), ``height`` in mm
+    and ``age`` in years are OpenSim's (informational except mass).
+    ``exclude_bodies``: bodies kept at factor 1; ``None`` means the default
+    (:func:`personalized_foot_bodies`).
+    """
+
+    name: str = "scaled"
+    mass: float = -1.0
+    height: float = -1.0
+    age: float = -1.0
+    notes: str = ""
+    model_file: Optional[Path] = None
+    marker_set_file: Optional[Path] = None
+    scaler: Optional[ModelScalerSettings] = field(default_factory=ModelScalerSettings)
+    placer: Optional[MarkerPlacerSettings] = field(default_factory=MarkerPlacerSettings)
+    exclude_bodies: Optional[list[str]] = None
+    source: Optional[Path] = None
+
+
+# ------------------------------------------------------------------ results
+@dataclass
+class MeasurementResult:
+    """One measurement: per pair (marker 1, marker 2, model distance m,
+    experimental distance m), the factor (NaN: not used) and why not."""
+
+    name: str
+    pairs: list[tuple[str, str, float, float]]
+    factor: float
+    bodies: dict[str, str]
+    problem: str = ""
+
+    @property
+    def used(self) -> bool:
+        return bool(np.isfinite(self.factor))
+
+
+@dataclass
+class PlacementResult:
+    """The static pose and marker errors of :func:`place_markers`.
+
+    ``q`` (rad, m) in ``coordinate_names`` order; ``squared_errors`` (m^2)
+    per tracked marker before the markers were moved, in ``marker_names``
+    order; ``rms`` and ``max`` (m) as OpenSim logs them; ``moved`` lists
+    the markers relocated; ``deleted`` the model markers absent from the
+    static trial.
+    """
+
+    time: float
+    q: np.ndarray
+    coordinate_names: list[str]
+    marker_names: list[str]
+    marker_weights: np.ndarray
+    squared_errors: np.ndarray
+    moved: list[str]
+    deleted: list[str]
+    iterations: int
+    converged: bool
+
+    @property
+    def total_squared_error(self) -> float:
+        return float(np.nansum(self.squared_errors))
+
+    @property
+    def rms(self) -> float:
+        n = len(self.marker_names)
+        return math.sqrt(self.total_squared_error / n) if n else 0.0
+
+    @property
+    def max(self) -> float:
+        return float(np.sqrt(np.nanmax(self.squared_errors))) if len(self.marker_names) else 0.0
+
+    @property
+    def worst_marker(self) -> str:
+        return self.marker_names[int(np.nanargmax(self.squared_errors))] if self.marker_names else ""
+
+
+@dataclass
+class ScaleResult:
+    """Everything :func:`scale_subject` produced.
+
+    ``model`` is the final model (scaled, markers placed), ``scaled_model``
+    the model after scaling only. ``factors`` maps every body (and
+    ``ground``) to its ``(sx, sy, sz)``; ``sources`` says where each came
+    from (``'unscaled'``, ``'measurement:<name>'``, ``'manual'``,
+    ``'excluded'``).
+    """
+
+    model: Model
+    scaled_model: Model
+    factors: dict[str, np.ndarray]
+    sources: dict[str, str]
+    measurements: list[MeasurementResult]
+    placement: Optional[PlacementResult]
+    mass_before: float
+    mass_after: float
+    excluded: list[str]
+
+
+# -------------------------------------------------------------- marker set
+def _child_text(el: ET.Element, tag: str) -> Optional[str]:
+    c = el.find(tag)
+    if c is None or c.text is None:
+        return None
+    return c.text.strip()
+
+
+def _body_from_socket(text: str) -> str:
+    s = text.strip()
+    if s in ("/ground", "ground", "../ground"):
+        return "ground"
+    if s.startswith("/bodyset/"):
+        return s[len("/bodyset/"):]
+    return s.split("/")[-1]
+
+
+def read_marker_set(path: str | os.PathLike[str]) -> dict[str, Marker]:
+    """Markers of an OpenSim ``MarkerSet`` file (3.x ``<body>`` or 4.x ``socket_parent_frame``).
+
+    Returns ``{name: Marker}`` in file order (locations in m, in the body frame).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FootmsInputError(f"{p}: marker set file not found; check marker_set_file")
+    try:
+        root = ET.parse(p).getroot()
+    except ET.ParseError as e:
+        raise FootmsInputError(f"{p}: not valid XML ({e}); fix the file") from None
+    mset = root if root.tag == "MarkerSet" else root.find(".//MarkerSet")
+    if mset is None:
+        raise FootmsInputError(f"{p}: no <MarkerSet> element; give an OpenSim marker set file")
+    objs = mset.find("objects")
+    out: dict[str, Marker] = {}
+    for el in (list(objs) if objs is not None else []):
+        if el.tag != "Marker":
+            continue
+        name = el.get("name", "")
+        where = f"{p}: <Marker name={name!r}>"
+        body = _child_text(el, "socket_parent_frame") or _child_text(el, "body")
+        if not body:
+            raise FootmsInputError(f"{where} has no <body> or <socket_parent_frame>; add the body")
+        loc = _child_text(el, "location") or "0 0 0"
+        try:
+            xyz = [float(v) for v in loc.split()]
+        except ValueError:
+            raise FootmsInputError(f"{where}: <location> {loc!r} is not three numbers") from None
+        if len(xyz) != 3:
+            raise FootmsInputError(f"{where}: <location> {loc!r} is not three numbers")
+        fixed = (_child_text(el, "fixed") or "false").lower() in ("true", "1", "yes")
+        out[name] = Marker(name=name, body=_body_from_socket(body), location=np.array(xyz), fixed=fixed)
+    return out
+
+
+def update_marker_set(model: Model, markers: Mapping[str, Marker] | Iterable[Marker]) -> Model:
+    """A copy of ``model`` with ``markers`` merged in as ``Model::updateMarkerSet`` does.
+
+    A model marker with the same name is removed and the new one appended;
+    markers of the model not in ``markers`` stay. Each new marker's body
+    must exist in the model.
+    """
+    new = list(markers.values()) if isinstance(markers, Mapping) else list(markers)
+    out = model.copy()
+    known = set(out.bodies) | {"ground"}
+    bad = [f"{m.name} (body {m.body})" for m in new if m.body not in known]
+    if bad:
+        raise FootmsInputError(
+            f"marker set: markers on bodies the model '{model.name}' does not have: "
+            + ", ".join(bad) + "; fix the marker set or the model"
+        )
+    for m in new:
+        out.markers.pop(m.name, None)
+        out.markers[m.name] = Marker(name=m.name, body=m.body, location=np.array(m.location, float),
+                                     fixed=bool(m.fixed))
+    return out
+
+
+# ----------------------------------------------------------- feet excluded
+def personalized_foot_bodies(model: Model) -> list[str]:
+    """Bodies of the personalized five-segment foot present in ``model``.
+
+    A side counts as personalized when it has a ``calcaneus_<s>``,
+    ``midfoot_<s>`` or ``forefoot_<s>`` body; then all of that side's
+    ``talus``, ``calcaneus``, ``midfoot``, ``forefoot`` and ``toes`` bodies
+    are returned. Gait2392 (``calcn_r``, ...) has none.
+    """
+    out: list[str] = []
+    for side in ("_r", "_l"):
+        if any(seg + side in model.bodies for seg in _FOOT_MARKERS):
+            out.extend(seg + side for seg in FOOT_SEGMENTS if seg + side in model.bodies)
+    return out
+
+
+# ---------------------------------------------------------- scale factors
+def frame_range(time: np.ndarray, t0: float, t1: float) -> tuple[int, int]:
+    """First and last frame of OpenSim's ``MarkerData::findFrameRange``.
+
+    Start: the last frame at or before ``t0`` (else the first frame); end:
+    the first frame from there at or after ``t1`` (else the last frame).
+    """
+    time = np.asarray(time, dtype=float)
+    if t0 > t1:
+        raise FootmsInputError(f"time range [{t0}, {t1}] s: start is after end; fix time_range")
+    n = time.size
+    start, end = 0, n - 1
+    before = np.flatnonzero(time <= t0)
+    if before.size:
+        start = int(before[-1])
+    after = np.flatnonzero(time[start:] >= t1)
+    if after.size:
+        end = start + int(after[0])
+    return start, end
+
+
+def _model_marker_positions(model: Model, q: Optional[np.ndarray] = None) -> dict[str, np.ndarray]:
+    from footms.kinematics import KinematicModel
+
+    km = KinematicModel(model)
+    if not km.marker_names:
+        return {}
+    X = km.marker_positions(model.default_q() if q is None else q)[0]
+    return {n: X[i] for i, n in enumerate(km.marker_names)}
+
+
+def measurement_scale_factor(
+    measurement: Measurement,
+    model_positions: Mapping[str, np.ndarray],
+    trial: MarkerTrial,
+    time_range: tuple[float, float],
+) -> MeasurementResult:
+    """Scale factor of one measurement (OpenSim's ``computeMeasurementScaleFactor``).
+
+    ``model_positions``: model markers in ground at the default pose (m).
+    For each pair, experimental distance = mean over the frames of
+    :func:`frame_range` of |p2 - p1| (frames where either marker is missing
+    are skipped); factor = mean over the pairs of experimental / model
+    distance. NaN (with ``problem`` set) when a marker is missing from the
+    model or the trial, or the measurement has no pairs.
+    """
+    res = MeasurementResult(measurement.name, [], math.nan, dict(measurement.body_scales))
+    if not measurement.marker_pairs:
+        res.problem = "no marker pairs"
+        return res
+    i0, i1 = frame_range(trial.time, *time_range)
+    ratios = []
+    for a, b in measurement.marker_pairs:
+        missing = [m for m in (a, b) if m not in model_positions]
+        if missing:
+            res.problem = f"marker(s) {', '.join(missing)} not in the model"
+            return res
+        absent = [m for m in (a, b) if m not in trial.marker_names]
+        if absent:
+            res.problem = f"marker(s) {', '.join(absent)} not in the trial {trial.source or ''}".rstrip()
+            return res
+        model_d = float(np.linalg.norm(np.asarray(model_positions[b]) - np.asarray(model_positions[a])))
+        pa = trial.marker(a)[i0:i1 + 1]
+        pb = trial.marker(b)[i0:i1 + 1]
+        d = np.linalg.norm(pb - pa, axis=1)
+        d = d[np.isfinite(d)]
+        if d.size == 0:
+            res.problem = f"markers {a}, {b} are never both seen in the time range"
+            return res
+        exp_d = float(d.mean())
+        res.pairs.append((a, b, model_d, exp_d))
+        ratios.append(exp_d / model_d if model_d > 0 else math.nan)
+    res.factor = float(np.mean(ratios))
+    if not np.isfinite(res.factor):
+        res.problem = "a model marker distance is zero"
+    return res
+
+
+def _axes_index(axes: str, where: str) -> list[int]:
+    out = []
+    for ch in re.sub(r"[\s,]", "", str(axes)).upper():
+        if ch not in "XYZ":
+            raise FootmsInputError(f"{where}: axes {axes!r} must be letters X, Y, Z")
+        out.append("XYZ".index(ch))
+    return out
+
+
+def compute_scale_factors(
+    model: Model,
+    settings: ModelScalerSettings,
+    trial: Optional[MarkerTrial] = None,
+    exclude: Optional[Sequence[str]] = None,
+) -> tuple[dict[str, np.ndarray], dict[str, str], list[MeasurementResult]]:
+    """Per-body scale factors in ``settings.scaling_order``.
+
+    Model marker distances are taken at the default pose of ``model``
+    (with the marker set already merged). ``exclude``: bodies reset to 1
+    afterwards (``None``: :func:`personalized_foot_bodies`).
+
+    Returns ``(factors, sources, measurements)``: ``{body: (3,)}`` for
+    ``ground`` and every body, where each factor came from, and each
+    measurement's result.
+    """
+    factors = {"ground": _UNITY.copy(), **{b: _UNITY.copy() for b in model.bodies}}
+    sources = {b: "unscaled" for b in factors}
+    results: list[MeasurementResult] = []
+    for step in settings.scaling_order:
+        kind = _SCALING_ORDER.get(str(step).replace(" ", "").lower())
+        if kind is None:
+            raise FootmsInputError(
+                f"scaling_order: {step!r} is not 'measurements' or 'manualScale'; fix the setup")
+        if kind == "measurements":
+            active = [m for m in settings.measurements if m.apply]
+            if not active:
+                continue
+            if trial is None:
+                raise FootmsInputError(
+                    "measurements are used but no marker file (static trial) is given; set "
+                    "the ModelScaler's marker_file or pass the trial")
+            positions = _model_marker_positions(model)
+            for meas in active:
+                r = measurement_scale_factor(meas, positions, trial, settings.time_range)
+                results.append(r)
+                if not r.used:
+                    warnings.warn(f"measurement '{meas.name}' not used to scale {model.name}: "
+                                  f"{r.problem}", ScaleWarning, stacklevel=2)
+                    continue
+                for body, axes in meas.body_scales.items():
+                    if body not in factors:
+                        warnings.warn(f"measurement '{meas.name}': model {model.name} has no body "
+                                      f"'{body}' (ignored)", ScaleWarning, stacklevel=2)
+                        continue
+                    f = factors[body].copy()
+                    f[_axes_index(axes, f"measurement '{meas.name}' body '{body}'")] = r.factor
+                    factors[body] = f
+                    sources[body] = f"measurement:{meas.name}"
+        else:
+            for s in settings.manual_scales:
+                if not s.apply:
+                    continue
+                if s.body not in factors:
+                    warnings.warn(f"manual scale: model {model.name} has no body '{s.body}' (ignored)",
+                                  ScaleWarning, stacklevel=2)
+                    continue
+                factors[s.body] = np.array(s.factors, dtype=float)
+                sources[s.body] = "manual"
+    for b in (personalized_foot_bodies(model) if exclude is None else exclude):
+        if b in factors:
+            factors[b] = _UNITY.copy()
+            sources[b] = "excluded"
+    return factors, sources, results
+
+
+# ------------------------------------------------------------------ scaling
+def _inertia_matrix(i6: np.ndarray) -> np.ndarray:
+    xx, yy, zz, xy, xz, yz = (float(v) for v in i6)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _inertia_vector(M: np.ndarray) -> np.ndarray:
+    return np.array([M[0, 0], M[1, 1], M[2, 2], M[0, 1], M[0, 2], M[1, 2]], dtype=float)
+
+
+def _numerically_equal(a: float, b: float) -> bool:
+    return abs(a - b) <= max(abs(a), abs(b), 1.0) * _SIGNIFICANT
+
+
+def scale_inertia(inertia: Sequence[float], mass: float, factors: Sequence[float],
+                  scale_mass: bool) -> tuple[float, np.ndarray]:
+    """``Body::scaleInertialProperties``: new (mass, inertia (6,)) of a body.
+
+    ``inertia`` is (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) about the mass centre
+    (kg m^2), ``mass`` in kg. Uniform factors s: inertia times s^2 (and
+    times the volume ratio when ``scale_mass``). Otherwise the body is taken
+    as a cylinder along its smallest principal diagonal entry, whose radius
+    and length are scaled; products of inertia are scaled by the two
+    factors of their axes.
+    """
+    s = np.asarray(factors, dtype=float).reshape(3)
+    unscaled = float(mass)
+    vol = abs(s[0] * s[1] * s[2])
+    new_mass = unscaled * vol if scale_mass else unscaled
+    I = _inertia_matrix(inertia)
+    if new_mass <= np.finfo(float).eps:
+        return new_mass, np.zeros(6)
+    if _numerically_equal(s[0], s[1]) and _numerically_equal(s[1], s[2]):
+        if scale_mass:
+            I = I * vol
+        I = I * (s[0] * s[0])
+        return new_mass, _inertia_vector(I)
+    if I[0, 0] <= I[1, 1]:
+        axis = 0 if I[0, 0] <= I[2, 2] else 2
+    elif I[1, 1] <= I[2, 2]:
+        axis = 1
+    else:
+        axis = 2
+    term = 2.0 * I[axis, axis] / unscaled
+    radius = math.sqrt(term) if term >= 0 else 0.0
+    oa = 1 if axis == 0 else 0
+    term = 12.0 * (I[oa, oa] - 0.25 * unscaled * radius * radius) / unscaled
+    length = math.sqrt(term) if term >= 0 else 0.0
+    length *= s[axis]
+    others = [k for k in range(3) if k != axis]
+    rad_sqr = radius * s[others[0]] * radius * s[others[1]]
+    J = I.copy()
+    for k in range(3):
+        J[k, k] = (0.5 * new_mass * rad_sqr if k == axis
+                   else new_mass * (length * length / 12.0 + 0.25 * rad_sqr))
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        p = I[a, b] * s[a] * s[b]
+        if scale_mass:
+            p *= vol
+        J[a, b] = J[b, a] = p
+    return new_mass, _inertia_vector(J)
+
+
+def _wrap(fun, scale: float):
+    """OpenSim's scaling of a function: wrap in (or update) a MultiplierFunction."""
+    if scale == 1.0:
+        return fun
+    if isinstance(fun, MultiplierFunction):
+        return MultiplierFunction(function=fun.function, scale=fun.scale * scale, name=fun.name)
+    return MultiplierFunction(function=fun, scale=float(scale), name=getattr(fun, "name", "function"))
+
+
+def _is_dof_function(fun) -> bool:
+    return isinstance(fun, LinearFunction) and fun.slope == 1.0 and fun.intercept == 0.0
+
+
+def _default_lengths(model: Model) -> np.ndarray:
+    if not model.muscles:
+        return np.zeros(0)
+    from footms.kinematics import KinematicModel
+
+    return KinematicModel(model).muscle_lengths(model.default_q())[0]
+
+
+def scale_model(
+    model: Model,
+    factors: Mapping[str, Sequence[float]],
+    mass: Optional[float] = None,
+    preserve_mass_distribution: bool = True,
+) -> Model:
+    """A scaled copy of ``model`` (OpenSim's ``Model::scale``).
+
+    ``factors``: ``{body: (sx, sy, sz)}``; bodies not listed (and ground)
+    keep factor 1. ``mass`` (kg): the total mass after scaling (``None`` or
+    ``<= 0``: no mass normalisation). ``preserve_mass_distribution`` false
+    multiplies each body's mass by ``sx*sy*sz`` before the normalisation.
+    See the module docstring for every property that changes.
+    """
+    unknown = [b for b in factors if b != "ground" and b not in model.bodies]
+    if unknown:
+        raise FootmsInputError(f"scale factors for bodies the model '{model.name}' does not have: "
+                               + ", ".join(unknown))
+
+    def f(body: str) -> np.ndarray:
+        return np.asarray(factors.get(body, _UNITY), dtype=float).reshape(3)
+
+    kept = [k for k in model.other_xml if k.startswith("WrapObjectSet:")
+            and not np.allclose(f(k.split(":", 1)[1]), 1.0)]
+    kept += [k for k in ("ConstraintSet", "ContactGeometrySet") if model.other_xml.get(k)]
+    if kept:
+        warnings.warn(f"model '{model.name}': {', '.join(kept)} are kept as read and not scaled "
+                      "(footms does not interpret them); OpenSim would scale them",
+                      ScaleWarning, stacklevel=2)
+    lengths_before = _default_lengths(model)
+    out = model.copy()
+    # bodies: mass centre and geometry (Frame::scaleAttachedGeometry)
+    for name, b in out.bodies.items():
+        s = f(name)
+        b.mass_center = b.mass_center * s
+        for g in b.geometry:
+            g.scale_factors = np.asarray(g.scale_factors, float) * s
+    for g in out.ground_geometry:
+        g.scale_factors = np.asarray(g.scale_factors, float) * f("ground")
+    # joints: offset frames and CustomJoint translation functions
+    for j in out.joints:
+        sp = f(j.parent_body)
+        j.parent_frame.translation = j.parent_frame.translation * sp
+        j.child_frame.translation = j.child_frame.translation * f(j.child_body)
+        if j.type == "CustomJoint":
+            for ta in j.transform_axes[3:6]:
+                if ta.function is None or _is_dof_function(ta.function):
+                    continue
+                k = float(np.abs(np.asarray(ta.axis, float)) @ sp)
+                ta.function = _wrap(ta.function, k)
+    # markers and path points
+    for m in out.markers.values():
+        m.location = m.location * f(m.body)
+    for mus in out.muscles.values():
+        for p in mus.path.points:
+            s = f(p.body)
+            p.location = p.location * s
+            if isinstance(p, MovingPathPoint):
+                for k, c in enumerate("xyz"):
+                    fun = getattr(p, f"{c}_location")
+                    if fun is not None and getattr(p, f"{c}_coordinate"):
+                        setattr(p, f"{c}_location", _wrap(fun, float(s[k])))
+    # inertial properties, then the total mass
+    for name, b in out.bodies.items():
+        b.mass, b.inertia = scale_inertia(b.inertia, b.mass, f(name), not preserve_mass_distribution)
+    if mass is not None and mass > 0:
+        total = sum(b.mass for b in out.bodies.values())
+        if total > 0:
+            k = float(mass) / total
+            for b in out.bodies.values():
+                b.mass *= k
+                b.inertia = b.inertia * k
+    # muscles: fibre and tendon lengths follow the path length at the default pose
+    if out.muscles:
+        lengths_after = _default_lengths(out)
+        for i, mus in enumerate(out.muscles.values()):
+            if mus.type not in _POSTSCALE_MUSCLES or lengths_before[i] <= 0:
+                continue
+            ratio = float(lengths_after[i] / lengths_before[i])
+            mus.optimal_fiber_length *= ratio
+            mus.tendon_slack_length *= ratio
+    return out
+
+
+# --------------------------------------------------------- marker placement
+def _unit_scale(units: str) -> float:
+    return {"mm": 1e-3, "cm": 1e-2, "m": 1.0}.get(str(units).strip().lower(), 1.0)
+
+
+def static_pose_targets(trial: MarkerTrial, time_range: tuple[float, float],
+                        max_marker_movement: float = -1.0) -> tuple[float, np.ndarray, np.ndarray]:
+    """Averaged static pose as MarkerPlacer makes it.
+
+    Returns ``(t0, ik_targets, place_targets)``, both (n_markers, 3) in m in
+    trial order. The time range is first clipped to the trial; the IK
+    targets average the frames with ``t0 <= t <= t1`` (TimeSeriesTable's
+    ``averageRow``), the placement targets the frames of
+    :func:`frame_range` (MarkerData's ``averageFrames``); both skip
+    missing (NaN) samples. Markers moving more than ``max_marker_movement``
+    (trial file units, if positive) along an axis give a warning.
+    """
+    t = trial.time
+    t0, t1 = float(time_range[0]), float(time_range[1])
+    t0 = max(t0, float(t[0]))
+    t1 = min(t1, float(t[-1]))
+    rows = np.flatnonzero((t >= t0) & (t <= t1))
+    if t1 <= t0 or rows.size == 0:
+        rows = np.array([int(np.argmin(np.abs(t - t0)))])
+    i0, i1 = frame_range(t, t0, t1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ik = np.nanmean(trial.positions[rows], axis=0)
+        win = trial.positions[i0:i1 + 1]
+        place = np.nanmean(win, axis=0)
+        if max_marker_movement > 0:
+            span = np.nanmax(win, axis=0) - np.nanmin(win, axis=0)
+            limit = max_marker_movement * _unit_scale(trial.units)
+            moving = [n for n, sp in zip(trial.marker_names, span) if np.nanmax(sp) > limit]
+            if moving:
+                warnings.warn(f"{trial.source or 'trial'}: markers move more than "
+                              f"{max_marker_movement:g} {trial.units} between {t0:g} and {t1:g} s: "
+                              + ", ".join(moving), ScaleWarning, stacklevel=2)
+    return t0, ik, place
+
+
+def _coordinate_references(tasks: Sequence[IKCoordinateTask], model: Model, t0: float,
+                           coordinate_file: Optional[Path]) -> list[float]:
+    table = None
+    out = []
+    for task in tasks:
+        if task.value_type == "manual_value":
+            out.append(float(task.value))
+        elif task.value_type == "from_file":
+            if coordinate_file is None:
+                raise FootmsInputError(
+                    f"coordinate task '{task.name}' takes its value from a file but the "
+                    "MarkerPlacer has no coordinate_file; set it or change value_type")
+            if table is None:
+                from footms.io.storage import read_storage
+
+                table = read_storage(coordinate_file)
+            if not table.has_column(task.name):
+                raise FootmsInputError(f"{coordinate_file}: no column '{task.name}' for its coordinate task")
+            y = table.column(task.name)
+            if model.coordinate(task.name).motion_type == "rotational" and table.in_degrees is not False:
+                y = np.radians(y)
+            out.append(float(np.interp(t0, table.time, y)))
+        else:
+            out.append(float(model.coordinate(task.name).default_value))
+    return out
+
+
+# ---- Simbody's assembler: L-BFGS (Nocedal 1990, More-Thuente line search) as
+# SimTK::LBFGSOptimizer runs it, with Simbody's scaled convergence test.
+_LS_FTOL, _LS_GTOL, _LS_STPMIN, _LS_STPMAX, _LS_MAXFEV = 1e-4, 0.9, 1e-20, 1e20, 20
+_F066 = float(np.float32(0.66))  # the C code's ``.66f``
+
+
+class _LineSearchFailed(RuntimeError):
+    def __init__(self, info: int):
+        super().__init__(f"line search stopped (info {info})")
+        self.info = info
+
+
+def _cstep(stx, fx, dx, sty, fy, dy, stp, fp, dp, brackt, stpmin, stpmax):
+    """One safeguarded step of More and Thuente's line search (``mcstep``)."""
+    if (brackt and (stp <= min(stx, sty) or stp >= max(stx, sty))) or dx * (stp - stx) >= 0.0 \
+            or stpmax < stpmin:
+        return stx, fx, dx, sty, fy, dy, stp, brackt, 9
+    sgnd = dp * (dx / abs(dx))
+    if fp > fx:
+        info, bound = 1, True
+        theta = (fx - fp) * 3 / (stp - stx) + dx + dp
+        s = max(abs(theta), abs(dx), abs(dp))
+        gamma = s * math.sqrt((theta / s) ** 2 - dx / s * (dp / s))
+        if stp < stx:
+            gamma = -gamma
+        p = gamma - dx + theta
+        q = gamma - dx + gamma + dp
+        stpc = stx + p / q * (stp - stx)
+        stpq = stx + dx / ((fx - fp) / (stp - stx) + dx) / 2 * (stp - stx)
+        stpf = stpc if abs(stpc - stx) < abs(stpq - stx) else stpc + (stpq - stpc) / 2
+        brackt = True
+    elif sgnd < 0.0:
+        info, bound = 2, False
+        theta = (fx - fp) * 3 / (stp - stx) + dx + dp
+        s = max(abs(theta), abs(dx), abs(dp))
+        gamma = s * math.sqrt((theta / s) ** 2 - dx / s * (dp / s))
+        if stp > stx:
+            gamma = -gamma
+        p = gamma - dp + theta
+        q = gamma - dp + gamma + dx
+        stpc = stp + p / q * (stx - stp)
+        stpq = stp + dp / (dp - dx) * (stx - stp)
+        stpf = stpc if abs(stpc - stp) > abs(stpq - stp) else stpq
+        brackt = True
+    elif abs(dp) < abs(dx):
+        info, bound = 3, True
+        theta = (fx - fp) * 3 / (stp - stx) + dx + dp
+        s = max(abs(theta), abs(dx), abs(dp))
+        gamma = s * math.sqrt(max(0.0, (theta / s) ** 2 - dx / s * (dp / s)))
+        if stp > stx:
+            gamma = -gamma
+        p = gamma - dp + theta
+        q = gamma + (dx - dp) + gamma
+        r = p / q
+        if r < 0.0 and gamma != 0.0:
+            stpc = stp + r * (stx - stp)
+        elif stp > stx:
+            stpc = stpmax
+        else:
+            stpc = stpmin
+        stpq = stp + dp / (dp - dx) * (stx - stp)
+        if brackt:
+            stpf = stpc if abs(stp - stpc) < abs(stp - stpq) else stpq
+        else:
+            stpf = stpc if abs(stp - stpc) > abs(stp - stpq) else stpq
+    else:
+        info, bound = 4, False
+        if brackt:
+            theta = (fp - fy) * 3 / (sty - stp) + dy + dp
+            s = max(abs(theta), abs(dy), abs(dp))
+            gamma = s * math.sqrt((theta / s) ** 2 - dy / s * (dp / s))
+            if stp > sty:
+                gamma = -gamma
+            p = gamma - dp + theta
+            q = gamma - dp + gamma + dy
+            stpf = stp + p / q * (sty - stp)
+        elif stp > stx:
+            stpf = stpmax
+        else:
+            stpf = stpmin
+    if fp > fx:
+        sty, fy, dy = stp, fp, dp
+    else:
+        if sgnd < 0.0:
+            sty, fy, dy = stx, fx, dx
+        stx, fx, dx = stp, fp, dp
+    stp = max(stpmin, min(stpmax, stpf))
+    if brackt and bound:
+        lim = stx + (sty - stx) * _F066
+        stp = min(lim, stp) if sty > stx else max(lim, stp)
+    return stx, fx, dx, sty, fy, dy, stp, brackt, info
+
+
+def _line_search(fg, x, f, g, s, stp, xtol):
+    """More-Thuente search along ``s`` (``mcsrch``); returns (x, f, g, stp).
+
+    Raises :class:`_LineSearchFailed` (carrying the last trial point in
+    its ``state``) when the search ends without the strong Wolfe conditions.
+    """
+    dginit = float(g @ s)
+    if dginit >= 0.0:
+        err = _LineSearchFailed(8)
+        err.state = (x, f, g)
+        raise err
+    brackt, stage1, nfev, infoc = False, True, 0, 1
+    finit, dgtest = f, _LS_FTOL * dginit
+    width = _LS_STPMAX - _LS_STPMIN
+    width1 = 2 * width
+    wa = x.copy()
+    stx, fx, dgx = 0.0, finit, dginit
+    sty, fy, dgy = 0.0, finit, dginit
+    while True:
+        if brackt:
+            stmin, stmax = min(stx, sty), max(stx, sty)
+        else:
+            stmin, stmax = stx, stp + 4.0 * (stp - stx)
+        stp = min(max(stp, _LS_STPMIN), _LS_STPMAX)
+        if (brackt and (stp <= stmin or stp >= stmax)) or nfev >= _LS_MAXFEV - 1 or infoc == 0 \
+                or (brackt and stmax - stmin <= xtol * stmax):
+            stp = stx
+        x = wa + stp * s
+        f, g = fg(x)
+        nfev += 1
+        dg = float(g @ s)
+        ftest1 = finit + stp * dgtest
+        info = 0
+        if (brackt and (stp <= stmin or stp >= stmax)) or infoc == 0:
+            info = 6
+        if stp == _LS_STPMAX and f <= ftest1 and dg <= dgtest:
+            info = 5
+        if stp == _LS_STPMIN and (f > ftest1 or dg >= dgtest):
+            info = 4
+        if nfev >= _LS_MAXFEV:
+            info = 3
+        if brackt and stmax - stmin <= xtol * stmax:
+            info = 2
+        if f <= ftest1 and abs(dg) <= _LS_GTOL * (-dginit):
+            info = 1
+        if info == 1:
+            return x, f, g, stp
+        if info != 0:
+            err = _LineSearchFailed(info)
+            err.state = (x, f, g)
+            raise err
+        if stage1 and f <= ftest1 and dg >= min(_LS_FTOL, _LS_GTOL) * dginit:
+            stage1 = False
+        if stage1 and f <= fx and f > ftest1:
+            fm, fxm, fym = f - stp * dgtest, fx - stx * dgtest, fy - sty * dgtest
+            dgm, dgxm, dgym = dg - dgtest, dgx - dgtest, dgy - dgtest
+            stx, fxm, dgxm, sty, fym, dgym, stp, brackt, infoc = _cstep(
+                stx, fxm, dgxm, sty, fym, dgym, stp, fm, dgm, brackt, stmin, stmax)
+            fx, fy = fxm + stx * dgtest, fym + sty * dgtest
+            dgx, dgy = dgxm + dgtest, dgym + dgtest
+        else:
+            stx, fx, dgx, sty, fy, dgy, stp, brackt, infoc = _cstep(
+                stx, fx, dgx, sty, fy, dgy, stp, f, dg, brackt, stmin, stmax)
+        if brackt:
+            if abs(sty - stx) >= 0.66 * width1:
+                stp = stx + (sty - stx) / 2
+            width1 = width
+            width = abs(sty - stx)
+
+
+def simbody_lbfgs(fg, x0, accuracy: float = 1e-4, history: int = 50,
+                  max_iterations: int = 3000) -> tuple[np.ndarray, int, bool]:
+    """Minimise ``f`` from ``x0`` as Simbody's ``Assembler`` does (L-BFGS).
+
+    ``fg(x) -> (f, grad)``. This is SimTK's LBFGSOptimizer: Nocedal's
+    L-BFGS with ``history`` corrections, first step ``1/|g|``, the
+    More-Thuente line search (ftol 1e-4, gtol 0.9), and Simbody's
+    convergence test ``max_i |g_i| max(1, |x_i|) / max(0.1, |f|) <= accuracy``.
+    A failed line search ends the search at its last trial point (the
+    Assembler keeps it). Returns ``(x, iterations, converged)``.
+    """
+    xtol = _SIGNIFICANT
+    x = np.array(x0, dtype=float)
+    f, g = fg(x)
+
+    def done(x, f, g) -> bool:
+        return bool(np.max(np.abs(g) * np.maximum(1.0, np.abs(x))) / max(0.1, abs(f)) <= accuracy) \
+            if x.size else True
+
+    if done(x, f, g):
+        return x, 0, True
+    n, m = x.size, int(history)
+    S, Y = np.zeros((m, n)), np.zeros((m, n))
+    rho, alpha = np.zeros(m), np.zeros(m)
+    S[0] = -g
+    point, npt, it = 0, 0, 0
+    stp1 = 1.0 / math.sqrt(float(g @ g))
+    while it < max_iterations:
+        it += 1
+        if it != 1:
+            bound = min(it - 1, m)
+            ys = float(Y[npt] @ S[npt])
+            yy = float(Y[npt] @ Y[npt])
+            rho[npt] = 1.0 / ys
+            w = -g.copy()
+            cp = point
+            for _ in range(bound):
+                cp = cp - 1 if cp > 0 else m - 1
+                alpha[cp] = rho[cp] * float(S[cp] @ w)
+                w -= alpha[cp] * Y[cp]
+            w *= ys / yy
+            for _ in range(bound):
+                beta = alpha[cp] - rho[cp] * float(Y[cp] @ w)
+                w += beta * S[cp]
+                cp = cp + 1 if cp < m - 1 else 0
+            S[point] = w
+        g_old = g.copy()
+        try:
+            x, f, g, stp = _line_search(fg, x, f, g, S[point], stp1 if it == 1 else 1.0, xtol)
+        except _LineSearchFailed as e:
+            x, f, g = e.state
+            return x, it, done(x, f, g)
+        npt = point
+        S[npt] *= stp
+        Y[npt] = g - g_old
+        point = point + 1 if point < m - 1 else 0
+        if done(x, f, g):
+            return x, it, True
+    return x, it, False
+
+
+def _opensim_static_ik(km, model: Model, markers: Sequence[str], weights: np.ndarray,
+                       tasks: Sequence[tuple[str, float]], obs: np.ndarray, q_ref: np.ndarray,
+                       accuracy: float) -> tuple[np.ndarray, int, bool]:
+    """The static pose as OpenSim's AssemblySolver finds it (Simbody's goals and L-BFGS).
+
+    Goal = sum_i w_i |x_i - m_i|^2 / (2 sum_i w_i) + sum_j w_j (q_j - v_j)^2 / 2
+    over the unlocked coordinates (locked ones at their default value), from
+    the default pose; markers with NaN targets are left out.
+    """
+    coords = model.coordinates
+    locked = np.array([c.locked for c in coords], dtype=bool)
+    free = np.flatnonzero(~locked)
+    names = model.coordinate_names
+    ti = np.array([names.index(n) for n, _ in tasks], dtype=int)
+    tw = np.array([float(w) for _, w in tasks], dtype=float)
+    keep = ~locked[ti] if ti.size else np.zeros(0, dtype=bool)
+    ti, tw, q_ref = ti[keep], tw[keep], np.asarray(q_ref, dtype=float)[keep]
+    seen = np.isfinite(obs).all(axis=1)
+    w = np.where(seen, np.asarray(weights, dtype=float), 0.0)
+    wtot = w.sum()
+    a = w / wtot if wtot > 0 else w
+    obs0 = np.nan_to_num(obs)
+    fun = km.marker_jacobian_function(list(markers)) if len(markers) else None
+    q = model.default_q()
+
+    def fg(xf):
+        q[free] = xf
+        grad = np.zeros(q.size)
+        f = 0.0
+        if fun is not None:
+            X, J = fun(q)
+            X = np.asarray(X).reshape(-1, 3)
+            r = (X - obs0) * a[:, None]
+            f += 0.5 * float(np.sum((X - obs0) * r))
+            grad += np.asarray(J).T @ r.reshape(-1)
+        if ti.size:
+            dq = q[ti] - q_ref
+            f += 0.5 * float(tw @ (dq * dq))
+            np.add.at(grad, ti, tw * dq)
+        return f, grad[free]
+
+    xf, it, ok = simbody_lbfgs(fg, q[free].copy(), accuracy=accuracy)
+    q[free] = xf
+    return q.copy(), it, ok
+
+
+def register_markers(model: Model, q: np.ndarray, targets: Mapping[str, np.ndarray],
+                     kinematic_model=None, source: object = "the targets") -> tuple[Model, list[str]]:
+    """Move each non-fixed marker of a copy of ``model`` onto its target at pose ``q``.
+
+    ``targets``: ground positions (m) by marker name (NaN: not moved, with a
+    warning). A marker's new location is its target expressed in its body
+    at ``q`` (``MarkerPlacer::moveModelMarkersToPose``). Returns the copy and
+    the names of the markers moved.
+    """
+    from footms.kinematics import KinematicModel
+
+    out = model.copy()
+    km = kinematic_model if kinematic_model is not None else KinematicModel(out)
+    T = km.body_transforms(np.asarray(q, dtype=float))[0]
+    pose = {b: T[i] for i, b in enumerate(km.body_names)}
+    pose["ground"] = np.eye(4)
+    moved = []
+    for name, mk in out.markers.items():
+        if mk.fixed or name not in targets:
+            continue
+        x = np.asarray(targets[name], dtype=float)
+        if not np.all(np.isfinite(x)):
+            warnings.warn(f"marker {name} has no valid coordinates in {source}; it is not moved",
+                          ScaleWarning, stacklevel=2)
+            continue
+        Tb = pose[mk.body]
+        mk.location = Tb[:3, :3].T @ (x - Tb[:3, 3])
+        moved.append(name)
+    return out, moved
+
+
+def place_markers(
+    model: Model,
+    trial: MarkerTrial,
+    settings: MarkerPlacerSettings,
+) -> tuple[Model, PlacementResult]:
+    """OpenSim's ``MarkerPlacer`` on a copy of ``model``.
+
+    Deletes model markers absent from ``trial``; solves the static pose by
+    IK (markers weighted by the applied IK marker tasks, all markers with
+    weight 1 if there are none; coordinate tasks as OpenSim: default value,
+    manual value or the coordinate file at the start time); then, if
+    ``settings.move_model_markers``, moves each non-fixed marker to its
+    averaged experimental position expressed in its body.
+    """
+    from footms.kinematics import KinematicModel
+
+    out = model.copy()
+    in_trial = set(trial.marker_names)
+    deleted = [n for n in out.markers if n not in in_trial]
+    for n in deleted:
+        del out.markers[n]
+    t0, ik_targets, place_targets = static_pose_targets(trial, settings.time_range,
+                                                        settings.max_marker_movement)
+    applied = [t for t in settings.marker_tasks if t.apply]
+    if applied:
+        weights = {t.name: float(t.weight) for t in applied}
+    else:
+        weights = {n: 1.0 for n in trial.marker_names}
+    tracked = [n for n in trial.marker_names if n in weights and n in out.markers]
+    w = np.array([weights[n] for n in tracked], dtype=float)
+    ctasks = [t for t in settings.coordinate_tasks if t.apply]
+    cnames = set(out.coordinate_names)
+    missing = [t.name for t in ctasks if t.name not in cnames]
+    if missing:
+        raise FootmsInputError(f"coordinate task(s) for coordinates the model '{out.name}' does not "
+                               f"have: {', '.join(missing)}; fix the IK task set")
+    q_ref = np.array(_coordinate_references(ctasks, out, t0, settings.coordinate_file), dtype=float)
+    km = KinematicModel(out)
+    idx = [trial.marker_names.index(n) for n in tracked]
+    obs = ik_targets[idx]
+    tasks = [(t.name, t.weight) for t in ctasks]
+    method = str(settings.solver).lower()
+    if method not in ("opensim", "exact"):
+        raise FootmsInputError(f"MarkerPlacer solver {settings.solver!r}: use 'opensim' or 'exact'")
+    if method == "opensim" and any(c.clamped and not c.locked for c in out.coordinates):
+        warnings.warn("clamped coordinates: OpenSim would use L-BFGS-B, which footms does not "
+                      "emulate; solving the static pose exactly instead", ScaleWarning, stacklevel=2)
+        method = "exact"
+    if method == "opensim":
+        q, iterations, converged = _opensim_static_ik(km, out, tracked, w, tasks, obs, q_ref,
+                                                      settings.accuracy)
+    else:
+        from footms.analyses.ik import IKSolver
+
+        solver = IKSolver(out, tracked, w, tasks, kinematic_model=km)
+        q, iterations, converged = solver.solve(obs, out.default_q(), q_ref)
+    if not converged:
+        warnings.warn(f"static-pose IK did not converge in {iterations} iterations", ScaleWarning,
+                      stacklevel=2)
+    if tracked:
+        X = np.asarray(km.marker_jacobian_function(tracked)(q)[0]).reshape(-1, 3)
+        sq = np.sum((X - obs) ** 2, axis=1)
+    else:
+        sq = np.zeros(0)
+    moved: list[str] = []
+    if settings.move_model_markers:
+        targets = {n: place_targets[i] for i, n in enumerate(trial.marker_names)}
+        out, moved = register_markers(out, q, targets, kinematic_model=km,
+                                      source=trial.source or "the trial")
+    res = PlacementResult(time=t0, q=q, coordinate_names=out.coordinate_names, marker_names=tracked,
+                          marker_weights=w, squared_errors=sq, moved=moved, deleted=deleted,
+                          iterations=int(iterations), converged=bool(converged))
+    return out, res
+
+
+# ---------------------------------------------------------------- the tool
+def _read_trial(path: Optional[Path], what: str) -> MarkerTrial:
+    from footms.io.trc import read_trc
+
+    if path is None:
+        raise FootmsInputError(f"{what}: no marker file (static trial); set marker_file or pass the trial")
+    return read_trc(path)
+
+
+def scale_subject(
+    setup: ScaleSetup,
+    model: Optional[Model] = None,
+    trial: Optional[MarkerTrial] = None,
+    mass: Optional[float] = None,
+    exclude: Optional[Sequence[str]] = None,
+    marker_set: Optional[Mapping[str, Marker]] = None,
+) -> ScaleResult:
+    """Run the Scale Tool: marker set, scaling, marker placement.
+
+    ``model`` (default: read ``setup.model_file``), ``trial`` (default: the
+    marker files of the setup; one trial serves both steps when given),
+    ``mass`` (kg; default ``setup.mass``), ``exclude`` (default
+    ``setup.exclude_bodies``, else the personalized foot bodies) and
+    ``marker_set`` (default: ``setup.marker_set_file``) override the setup.
+    The scaled model is named after the setup, as OpenSim does.
+    """
+    if model is None:
+        if setup.model_file is None:
+            raise FootmsInputError("scale: no model given and the setup names no model_file")
+        from footms.io.osim import read_osim
+
+        model = read_osim(setup.model_file)
+    if marker_set is None and setup.marker_set_file is not None:
+        marker_set = read_marker_set(setup.marker_set_file)
+    work = update_marker_set(model, marker_set) if marker_set else model.copy()
+    if setup.name:
+        work.name = setup.name
+    mass = setup.mass if mass is None else mass
+    exclude = setup.exclude_bodies if exclude is None else exclude
+    excluded = list(personalized_foot_bodies(work) if exclude is None else exclude)
+    mass_before = sum(b.mass for b in work.bodies.values())
+    factors = {"ground": _UNITY.copy(), **{b: _UNITY.copy() for b in work.bodies}}
+    sources = {b: "unscaled" for b in factors}
+    measurements: list[MeasurementResult] = []
+    scaled = work
+    sc = setup.scaler
+    if sc is not None and sc.apply:
+        needs_trial = any(m.apply for m in sc.measurements) and any(
+            _SCALING_ORDER.get(str(s).lower()) == "measurements" for s in sc.scaling_order)
+        t_scale = trial if trial is not None else (
+            _read_trial(sc.marker_file, "ModelScaler") if needs_trial else None)
+        factors, sources, measurements = compute_scale_factors(work, sc, t_scale, excluded)
+        scaled = scale_model(work, factors, mass, sc.preserve_mass_distribution)
+    placement = None
+    final = scaled
+    pl = setup.placer
+    if pl is not None and pl.apply:
+        t_place = trial if trial is not None else _read_trial(pl.marker_file, "MarkerPlacer")
+        final, placement = place_markers(scaled, t_place, pl)
+    return ScaleResult(model=final, scaled_model=scaled, factors=factors, sources=sources,
+                       measurements=measurements, placement=placement, mass_before=mass_before,
+                       mass_after=sum(b.mass for b in final.bodies.values()), excluded=excluded)
+
+
+# ------------------------------------------------------------------ outputs
+def scale_factor_table(result: ScaleResult) -> str:
+    """CSV text: ``body, x, y, z, source`` (one row per body, ground first)."""
+    lines = ["body,x,y,z,source"]
+    for b, f in result.factors.items():
+        x, y, z = (repr(float(v)) for v in f)
+        lines.append(f"{b},{x},{y},{z},{result.sources.get(b, '')}")
+    return "\n".join(lines) + "\n"
+
+
+def write_static_pose(path: str | os.PathLike[str], placement: PlacementResult, model: Model) -> Path:
+    """The static pose as a one-row .mot (rotational coordinates in degrees, as OpenSim)."""
+    from footms.io.storage import Table, write_mot
+
+    try:
+        from footms.analyses.ik import opensim_motion_types
+
+        kinds = opensim_motion_types(model)
+    except ImportError:  # pragma: no cover - older IK module
+        kinds = [c.motion_type for c in model.coordinates]
+    q = np.array([np.degrees(v) if k == "rotational" else v for v, k in zip(placement.q, kinds)])
+    table = Table(columns=["time", *placement.coordinate_names], data=np.r_[placement.time, q][None, :],
+                  name="static pose", in_degrees=True)
+    return write_mot(path, table)
+
+
+def write_scale_outputs(result: ScaleResult, out_model: str | os.PathLike[str],
+                        scaled_only: Optional[str | os.PathLike[str]] = None) -> dict[str, Path]:
+    """Write the final model (.osim), ``<stem>_scale_factors.csv`` and, when
+    markers were placed, ``<stem>_static_pose.mot`` next to it; optionally
+    the model before marker placement. All writes are atomic."""
+    from footms.io.atomic import atomic_write_text
+    from footms.io.osim import write_osim
+
+    out_model = Path(out_model)
+    written = {"model": write_osim(result.model, out_model)}
+    csv = out_model.with_name(out_model.stem + "_scale_factors.csv")
+    written["scale_factors"] = atomic_write_text(csv, scale_factor_table(result))
+    if result.placement is not None:
+        written["static_pose"] = write_static_pose(
+            out_model.with_name(out_model.stem + "_static_pose.mot"), result.placement, result.model)
+    if scaled_only is not None:
+        written["scaled_only"] = write_osim(result.scaled_model, scaled_only)
+    return written
+
+
+# --------------------------------------------------------------------- YAML
+def _path(value: Any, base: Path) -> Optional[Path]:
+    if value is None:
+        return None
+    s = str(value).strip()
+    if s in ("", "Unassigned"):
+        return None
+    p = Path(s)
+    return p if p.is_absolute() else (base / p).resolve()
+
+
+def _time_range(value: Any, where: str, default: tuple[float, float]) -> tuple[float, float]:
+    if value is None:
+        return default
+    try:
+        parts = value.split() if isinstance(value, str) else list(value)
+        t0, t1 = (float(v) for v in parts)
+    except (TypeError, ValueError):
+        raise FootmsInputError(f"{where}: time_range {value!r} must be [start, end] in s") from None
+    return (t0, t1)
+
+
+def _check_keys(cfg: Mapping, known: set[str], where: str) -> None:
+    extra = set(cfg) - known
+    if extra:
+        raise FootmsInputError(f"{where}: unknown key(s) {sorted(extra)}; known keys are "
+                               f"{', '.join(sorted(known))}")
+
+
+def scale_setup_from_mapping(cfg: Mapping[str, Any], base: str | os.PathLike[str] = ".",
+                             where: str = "config") -> ScaleSetup:
+    """A :class:`ScaleSetup` from the ``scale:`` mapping of a footms YAML file.
+
+    ::
+
+        scale:
+          name: subject01
+          mass: 72.6                 # kg
+          height: 1803.4             # mm, informational
+          model_file: gait2392.osim
+          marker_set_file: gait2392_Scale_MarkerSet.xml
+          exclude_bodies: [talus_r]  # default: the personalized foot segments; [] scales all
+          scaler:
+            scaling_order: [measurements, manual_scale]   # default: what is given, in this order
+            marker_file: static.trc
+            time_range: [1, 2]
+            preserve_mass_distribution: true
+            measurements:
+              thigh:
+                marker_pairs: [[R.ASIS, R.Knee.Lat], [L.ASIS, L.Knee.Lat]]
+                bodies: {femur_r: XYZ, femur_l: XYZ}
+            manual_scales: {femur_r: [1.147, 1.147, 1.147], tibia_r: 0.99}
+          placer:
+            marker_file: static.trc
+            time_range: [1, 2]
+            markers: {R.ASIS: 1000, Sternum: 1}
+            coordinates: {subtalar_angle_r: 1000, lumbar_extension: {weight: 1000, value: 0}}
+            max_marker_movement: -1
+            solver: opensim          # or exact (see MarkerPlacerSettings)
+
+    ``markers`` and ``coordinates`` follow the ``ik:`` section
+    (:func:`footms.io.setup_xml.ik_setup_from_mapping`). File names are
+    resolved against ``base``; time ranges default to the whole trial.
+    ``scaler: null`` or ``placer: null`` (or ``apply: false``) skips a step.
+    """
+    from footms.io.setup_xml import ik_setup_from_mapping
+
+    base = Path(base)
+    _check_keys(cfg, {"name", "mass", "height", "age", "notes", "model_file", "marker_set_file",
+                      "exclude_bodies", "scaler", "placer"}, f"{where}: scale")
+    whole = (-math.inf, math.inf)
+    scaler = None
+    sc = cfg.get("scaler", {})
+    if sc is not None:
+        if not isinstance(sc, Mapping):
+            raise FootmsInputError(f"{where}: scale.scaler must be a mapping")
+        _check_keys(sc, {"apply", "scaling_order", "measurements", "manual_scales", "marker_file",
+                         "time_range", "preserve_mass_distribution", "output_model_file",
+                         "output_scale_file"}, f"{where}: scale.scaler")
+        measurements = []
+        for name, m in (sc.get("measurements") or {}).items():
+            w = f"{where}: scale.scaler.measurements.{name}"
+            if not isinstance(m, Mapping):
+                raise FootmsInputError(f"{w} must be a mapping {{marker_pairs, bodies}}")
+            _check_keys(m, {"marker_pairs", "bodies", "apply"}, w)
+            pairs = []
+            for pair in m.get("marker_pairs") or []:
+                pair = pair.split() if isinstance(pair, str) else list(pair)
+                if len(pair) != 2:
+                    raise FootmsInputError(f"{w}: marker pair {pair!r} must name two markers")
+                pairs.append((str(pair[0]), str(pair[1])))
+            bodies = m.get("bodies") or {}
+            if isinstance(bodies, (list, tuple)):
+                bodies = {b: "XYZ" for b in bodies}
+            for b, axes in bodies.items():
+                _axes_index(axes, f"{w}.bodies.{b}")
+            measurements.append(Measurement(str(name), pairs, {str(b): str(a) for b, a in bodies.items()},
+                                             bool(m.get("apply", True))))
+        manual = []
+        for body, val in (sc.get("manual_scales") or {}).items():
+            vals = np.atleast_1d(np.asarray(val, dtype=float))
+            if vals.size == 1:
+                vals = np.repeat(vals, 3)
+            if vals.size != 3:
+                raise FootmsInputError(f"{where}: scale.scaler.manual_scales.{body} must be one or "
+                                       "three factors")
+            manual.append(ManualScale(str(body), vals))
+        order = sc.get("scaling_order")
+        if order is None:
+            order = (["measurements"] if measurements else []) + (["manualScale"] if manual else [])
+        elif isinstance(order, str):
+            order = order.split()
+        for step in order:
+            if _SCALING_ORDER.get(str(step).lower()) is None:
+                raise FootmsInputError(f"{where}: scale.scaler.scaling_order {step!r} is not "
+                                       "'measurements' or 'manual_scale'")
+        scaler = ModelScalerSettings(
+            apply=bool(sc.get("apply", True)),
+            scaling_order=[_SCALING_ORDER[str(s).lower()] for s in order],
+            measurements=measurements, manual_scales=manual,
+            marker_file=_path(sc.get("marker_file"), base),
+            time_range=_time_range(sc.get("time_range"), f"{where}: scale.scaler", whole),
+            preserve_mass_distribution=bool(sc.get("preserve_mass_distribution", True)),
+            output_model_file=_path(sc.get("output_model_file"), base),
+            output_scale_file=_path(sc.get("output_scale_file"), base))
+    placer = None
+    pl = cfg.get("placer", {})
+    if pl is not None:
+        if not isinstance(pl, Mapping):
+            raise FootmsInputError(f"{where}: scale.placer must be a mapping")
+        _check_keys(pl, {"apply", "markers", "coordinates", "marker_file", "coordinate_file",
+                         "time_range", "max_marker_movement", "output_model_file",
+                         "output_motion_file", "output_marker_file", "move_model_markers",
+                         "solver", "accuracy"},
+                    f"{where}: scale.placer")
+        ik = ik_setup_from_mapping({k: pl[k] for k in ("markers", "coordinates") if k in pl},
+                                   base=base, where=f"{where}: scale.placer")
+        placer = MarkerPlacerSettings(
+            apply=bool(pl.get("apply", True)), tasks=list(ik.tasks),
+            marker_file=_path(pl.get("marker_file"), base),
+            coordinate_file=_path(pl.get("coordinate_file"), base),
+            time_range=_time_range(pl.get("time_range"), f"{where}: scale.placer", whole),
+            output_motion_file=_path(pl.get("output_motion_file"), base),
+            output_model_file=_path(pl.get("output_model_file"), base),
+            output_marker_file=_path(pl.get("output_marker_file"), base),
+            max_marker_movement=float(pl.get("max_marker_movement", -1.0)),
+            move_model_markers=bool(pl.get("move_model_markers", True)),
+            solver=str(pl.get("solver", "opensim")),
+            accuracy=float(pl.get("accuracy", 1e-4)))
+    excl = cfg.get("exclude_bodies")
+    return ScaleSetup(
+        name=str(cfg.get("name", "scaled")), mass=float(cfg.get("mass", -1.0)),
+        height=float(cfg.get("height", -1.0)), age=float(cfg.get("age", -1.0)),
+        notes=str(cfg.get("notes", "")), model_file=_path(cfg.get("model_file"), base),
+        marker_set_file=_path(cfg.get("marker_set_file"), base), scaler=scaler, placer=placer,
+        exclude_bodies=None if excl is None else [str(b) for b in excl])
+
+
+def read_scale_config(path: str | os.PathLike[str]) -> ScaleSetup:
+    """Read the ``scale:`` section of a footms YAML config (:func:`scale_setup_from_mapping`)."""
+    import yaml
+
+    p = Path(path).resolve()
+    if not p.is_file():
+        raise FootmsInputError(f"{p}: config file not found; check the path")
+    try:
+        doc = yaml.safe_load(p.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise FootmsInputError(f"{p}: not valid YAML ({e}); fix the file") from None
+    if not isinstance(doc, Mapping) or not isinstance(doc.get("scale"), Mapping):
+        raise FootmsInputError(f"{p}: no 'scale:' section; add one (see footms.leg.scale)")
+    setup = scale_setup_from_mapping(doc["scale"], base=p.parent, where=str(p))
+    setup.source = p
+    return setup
+
+
+def load_scale_setup(path: str | os.PathLike[str]) -> ScaleSetup:
+    """An OpenSim Scale setup (.xml) or a footms YAML config (.yaml/.yml)."""
+    p = Path(path)
+    if p.suffix.lower() in (".yaml", ".yml"):
+        return read_scale_config(p)
+    from footms.io.setup_xml import read_scale_setup
+
+    return read_scale_setup(p)
