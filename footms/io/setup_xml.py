@@ -364,11 +364,12 @@ def ik_setup_from_mapping(cfg: Mapping[str, Any], base: str | os.PathLike[str] =
     return setup
 
 
-def read_ik_config(path: str | os.PathLike[str]) -> IKSetup:
-    """Read the ``ik:`` section of a footms YAML config (see :func:`ik_setup_from_mapping`).
+def read_yaml_section(path: str | os.PathLike[str], section: str,
+                      see: str) -> tuple[Path, Mapping[str, Any]]:
+    """(resolved path, mapping) of the ``section:`` of a footms YAML config.
 
-    footms-only keys (``on_missing_marker``, ``gap_fill``) are kept in
-    ``IKSetup.options`` for the analysis to use.
+    Errors name the file and the fix: file missing, not YAML, no such section
+    (``see`` names the module documenting it).
     """
     import yaml
 
@@ -379,9 +380,19 @@ def read_ik_config(path: str | os.PathLike[str]) -> IKSetup:
         doc = yaml.safe_load(p.read_text()) or {}
     except yaml.YAMLError as e:
         raise FootmsInputError(f"{p}: not valid YAML ({e}); fix the file") from None
-    if not isinstance(doc, Mapping) or not isinstance(doc.get("ik"), Mapping):
-        raise FootmsInputError(f"{p}: no 'ik:' section; add one (see footms.io.setup_xml)")
-    setup = ik_setup_from_mapping(doc["ik"], base=p.parent, where=str(p))
+    if not isinstance(doc, Mapping) or not isinstance(doc.get(section), Mapping):
+        raise FootmsInputError(f"{p}: no '{section}:' section; add one (see {see})")
+    return p, doc[section]
+
+
+def read_ik_config(path: str | os.PathLike[str]) -> IKSetup:
+    """Read the ``ik:`` section of a footms YAML config (see :func:`ik_setup_from_mapping`).
+
+    footms-only keys (``on_missing_marker``, ``gap_fill``) are kept in
+    ``IKSetup.options`` for the analysis to use.
+    """
+    p, section = read_yaml_section(path, "ik", "footms.io.setup_xml")
+    setup = ik_setup_from_mapping(section, base=p.parent, where=str(p))
     setup.source = p
     return setup
 

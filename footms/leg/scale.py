@@ -81,7 +81,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from footms.io.errors import FootmsInputError
-from footms.io.setup_xml import IKCoordinateTask, IKMarkerTask
+from footms.io.setup_xml import IKCoordinateTask, IKMarkerTask, read_yaml_section
 from footms.io.trc import MarkerTrial
 from footms.model import Marker, Model, MovingPathPoint
 from footms.model.functions import LinearFunction, MultiplierFunction
@@ -1268,12 +1268,7 @@ def write_static_pose(path: str | os.PathLike[str], placement: PlacementResult, 
     """The static pose as a one-row .mot (rotational coordinates in degrees, as OpenSim)."""
     from footms.io.storage import Table, write_mot
 
-    try:
-        from footms.analyses.ik import opensim_motion_types
-
-        kinds = opensim_motion_types(model)
-    except ImportError:  # pragma: no cover - older IK module
-        kinds = [c.motion_type for c in model.coordinates]
+    kinds = [c.motion_type for c in model.coordinates]
     q = np.array([np.degrees(v) if k == "rotational" else v for v, k in zip(placement.q, kinds)])
     table = Table(columns=["time", *placement.coordinate_names], data=np.r_[placement.time, q][None, :],
                   name="static pose", in_degrees=True)
@@ -1460,18 +1455,8 @@ def scale_setup_from_mapping(cfg: Mapping[str, Any], base: str | os.PathLike[str
 
 def read_scale_config(path: str | os.PathLike[str]) -> ScaleSetup:
     """Read the ``scale:`` section of a footms YAML config (:func:`scale_setup_from_mapping`)."""
-    import yaml
-
-    p = Path(path).resolve()
-    if not p.is_file():
-        raise FootmsInputError(f"{p}: config file not found; check the path")
-    try:
-        doc = yaml.safe_load(p.read_text()) or {}
-    except yaml.YAMLError as e:
-        raise FootmsInputError(f"{p}: not valid YAML ({e}); fix the file") from None
-    if not isinstance(doc, Mapping) or not isinstance(doc.get("scale"), Mapping):
-        raise FootmsInputError(f"{p}: no 'scale:' section; add one (see footms.leg.scale)")
-    setup = scale_setup_from_mapping(doc["scale"], base=p.parent, where=str(p))
+    p, section = read_yaml_section(path, "scale", "footms.leg.scale")
+    setup = scale_setup_from_mapping(section, base=p.parent, where=str(p))
     setup.source = p
     return setup
 
