@@ -12,6 +12,7 @@ COMMANDS = [
     ("cli.model_cmd", "model"),
     ("cli.moment_arms_cmd", "moment_arms"),
     ("cli.build_foot_cmd", "build_foot"),
+    ("cli.landmarks_cmd", "landmarks"),
     ("cli.scale_cmd", "scale"),
     ("cli.ik_cmd", "ik"),
     ("cli.id_cmd", "inverse_dynamics"),
