@@ -108,3 +108,20 @@ def test_missing_files_and_bad_values_listed_at_once(tmp_path):
 def test_missing_subject_yaml(tmp_path):
     with pytest.raises(FootmsInputError, match="subject.yaml"):
         load_subject(tmp_path)
+
+
+def test_morphological_axes_need_their_points(tmp_path):
+    from footms.foot.build import build_subject_foot
+
+    s = load_subject(_write_subject(tmp_path, axes={"talocrural": "morphological"}))
+    assert s.axes == {"talocrural": "morphological"}
+    with pytest.raises(FootmsInputError, match="morph_tc_medial, morph_tc_lateral.*footms landmarks propose"):
+        build_subject_foot(s)
+
+
+def test_unknown_axis_method_is_named(tmp_path):
+    from footms.foot.build import build_subject_foot
+
+    s = load_subject(_write_subject(tmp_path, axes={"subtalar": "helical"}))
+    with pytest.raises(FootmsInputError, match="helical"):
+        build_subject_foot(s)

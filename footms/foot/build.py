@@ -538,10 +538,18 @@ def _toes_fallback_inertia(mass, axes, frame, seg_meshes, opt: FootOptions, lm):
 
 
 def build_subject_foot(subject, options: Optional[FootOptions] = None) -> PersonalizedFoot:
-    """Build the foot of a :class:`footms.io.subject.Subject` (its options from subject.yaml)."""
+    """Build the foot of a :class:`footms.io.subject.Subject` (its options from subject.yaml).
+
+    ``axes:`` in subject.yaml chooses landmark (Table 2.2, default) or
+    morphological talocrural/subtalar axes (:mod:`footms.foot.morphology`).
+    """
+    from .morphology import landmarks_for_axes
+
     opt = options or subject.foot_options()
     bones = subject.load_bones()
     lm = subject.load_landmarks()
+    if subject.axes is not None:
+        lm = landmarks_for_axes(lm, subject.axes)
     return build_foot(bones, lm, subject.side, subject.body_mass, subject_id=subject.id, options=opt,
                       source=str(subject.yaml_path))
 

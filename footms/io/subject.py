@@ -36,7 +36,7 @@ _OPTIONAL_BONES = ("phalanges",)
 KNOWN_KEYS = {
     "id", "group", "side", "body_mass", "height", "mesh_units", "landmark_units", "bones", "landmarks",
     "scan_to_model", "phalanx_template", "inertia", "foot_mass_fraction", "segment_dimensions", "trials",
-    "notes", "age", "sex",
+    "notes", "age", "sex", "axes",
 }
 
 
@@ -70,6 +70,7 @@ class Subject:
     foot_mass_fraction: float = 0.014
     segment_dimensions: Optional[dict] = None
     trials: dict[str, Any] = field(default_factory=dict)
+    axes: Optional[Any] = None  # "landmark"/"morphological", or per joint {talocrural: ..., subtalar: ...}
     raw: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
@@ -289,5 +290,5 @@ def load_subject(folder) -> Subject:
         yaml_path=yp, height=height, group=None if data.get("group") is None else str(data["group"]),
         landmark_units=lunits, scan_to_model=s2m, phalanx_template=tmpl, inertia=inertia,
         foot_mass_fraction=float(fmf), segment_dimensions=data.get("segment_dimensions"),
-        trials=trials, raw=data,
+        trials=trials, axes=data.get("axes"), raw=data,
     )
