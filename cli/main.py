@@ -12,11 +12,20 @@ COMMANDS = [
     ("cli.model_cmd", "model"),
     ("cli.moment_arms_cmd", "moment_arms"),
     ("cli.build_foot_cmd", "build_foot"),
+    ("cli.attach_cmd", "attach"),
+    ("cli.torsion_cmd", "torsion"),
+    ("cli.axes_cmd", "axes"),
+    ("cli.export_cmd", "export"),
     ("cli.landmarks_cmd", "landmarks"),
     ("cli.scale_cmd", "scale"),
     ("cli.ik_cmd", "ik"),
     ("cli.id_cmd", "inverse_dynamics"),
+    ("cli.pgrf_cmd", "pgrf"),
+    ("cli.power_cmd", "power"),
     ("cli.convert_cmd", "convert"),
+    ("cli.demo_cmd", "demo"),
+    ("cli.run_cmd", "run"),
+    ("cli.study_cmd", "study"),
 ]
 
 
