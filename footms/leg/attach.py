@@ -1,0 +1,496 @@
+"""The personalized foot on the generic Gait2392 leg (thesis 2.3.4, 2.5.1), and the .osim export.
+
+:func:`attach_foot` takes a :class:`~footms.foot.build.PersonalizedFoot` and a
+generic model (default: the embedded Gait2392) and returns a new model in
+which, on the foot's side:
+
+* Gait2392's ``talus``, ``calcn`` and ``toes`` bodies (and the ankle,
+  subtalar and MTP joints) are replaced by the five personalized segments and
+  their PinJoints. Body names (ground reaction forces go to these):
+
+  =================  ==========================================================
+  ``talus_<s>``      talus (no ground contact)
+  ``calcaneus_<s>``  hindfoot: calcaneus (the "hindfoot" partial GRF)
+  ``midfoot_<s>``    navicular, cuboid, cuneiforms (the "midfoot" partial GRF)
+  ``forefoot_<s>``   metatarsals (the "forefoot" partial GRF)
+  ``toes_<s>``       phalanges (the "toes" partial GRF)
+  =================  ==========================================================
+
+  Coordinates: ``ankle_angle_<s>`` (joint ``talocrural_<s>``),
+  ``subtalar_angle_<s>``, ``chopart_angle_<s>``, ``lisfranc_angle_<s>``,
+  ``mtp_angle_<s>``; signs as :mod:`footms.foot.axes`.
+* The talocrural joint's parent frame on the tibia sits at the generic
+  ankle centre (Gait2392: 0.43 m below the knee centre) with its Z axis the
+  personalized talocrural axis; in the neutral pose the foot model frame
+  (x anterior, y up from the floor, z right; the foot's own scan-to-model
+  alignment) is parallel to the generic talus frame, i.e. to the tibia
+  frame, so the foot sits below the tibia as in the scan.
+* The foot path points of every muscle (the extrinsic foot muscles of
+  Table 2.3) move onto the personal bones (:mod:`footms.leg.muscle_points`:
+  landmark named after the path point, else landmark-driven registration),
+  each on the segment of its bone.
+* Optimal fibre length and tendon slack length of each of these muscles are
+  multiplied by (new / generic muscle-tendon length) at the default pose
+  (thesis 2.5.1 "pre-scaling"); maximum isometric force is unchanged.
+* The Amsterdam Foot Model virtual markers (:mod:`footms.leg.afm_markers`).
+
+:func:`attach_subject` runs it for a subject folder; :func:`write_attach_outputs`
+writes ``<id>_attached.osim``, ``muscle_points.csv`` (method per point),
+``prescale.csv``, ``markers.csv``, ``attach.yaml`` and ``Geometry/`` (foot
+meshes in their body frames) under ``SUBJECT_DIR/../derivatives/footms/<id>/attach/``.
+:func:`export_subject` writes the final model (after torsion when it was
+applied) with every mesh file it can find under ``.../export/``.
+"""
+from __future__ import annotations
+
+import shutil
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Optional, Sequence
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from ..foot.build import PersonalizedFoot, euler_xyz, matrix_from_euler_xyz, rotation_with_z, to_model
+from ..foot.segments import SEGMENT_ORDER
+from ..io.atomic import atomic_write_text
+from ..io.errors import FootmsInputError
+from ..model import Model, OffsetFrame
+from .afm_markers import PlacedMarker, foot_afm_markers, shank_afm_markers
+from .muscle_points import GENERIC_FOOT_BODIES, PlacedPoint, _default_frames, place_foot_muscle_points
+
+__all__ = [
+    "AttachResult",
+    "attach_foot",
+    "attach_subject",
+    "write_attach_outputs",
+    "derivatives_dir",
+    "stage_model_path",
+    "latest_model_path",
+    "load_generic",
+    "default_mesh_folders",
+    "export_model",
+    "export_subject",
+    "FOOT_BODIES",
+    "GRF_BODIES",
+    "proposed_afm_markers",
+]
+
+#: the bodies of the personalized foot (+ side suffix)
+FOOT_BODIES = tuple(SEGMENT_ORDER)
+#: partial ground reaction force (Appendix C) -> body stem
+GRF_BODIES = {"hindfoot": "calcaneus", "midfoot": "midfoot", "forefoot": "forefoot", "toes": "toes"}
+
+
+@dataclass
+class AttachResult:
+    """The attached model and how every part of it was made."""
+
+    model: Model
+    foot: PersonalizedFoot
+    points: list[PlacedPoint]
+    prescale: pd.DataFrame
+    markers: list[PlacedMarker]
+    notes: list[str] = field(default_factory=list)
+    generic_name: str = ""
+
+    def points_table(self) -> pd.DataFrame:
+        return pd.DataFrame([p.row() for p in self.points])
+
+    def markers_table(self) -> pd.DataFrame:
+        return pd.DataFrame([m.row() for m in self.markers],
+                            columns=["marker", "afm", "body", "x", "y", "z", "source"])
+
+
+# ------------------------------------------------------------------ helpers
+def load_generic(generic=None) -> Model:
+    """A generic model: a Model as it is, a path, an embedded name, or None (embedded gait2392)."""
+    if isinstance(generic, Model):
+        return generic
+    from ..data import resolve_model
+    from ..io.osim import read_osim
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_osim(resolve_model(None if generic is None else str(generic)))
+
+
+def derivatives_dir(subject_dir, subject_id: str) -> Path:
+    """``SUBJECT_DIR/../derivatives/footms/<id>`` (the folder build-foot writes under)."""
+    return Path(subject_dir).resolve().parent / "derivatives" / "footms" / subject_id
+
+
+def stage_model_path(subject_dir, subject_id: str, stage: str) -> Path:
+    """The model file a stage writes: attach -> attach/<id>_attached.osim, torsion, export."""
+    names = {"attach": f"{subject_id}_attached.osim", "torsion": f"{subject_id}_torsion.osim",
+             "export": f"{subject_id}.osim"}
+    return derivatives_dir(subject_dir, subject_id) / stage / names[stage]
+
+
+def latest_model_path(subject_dir, subject_id: str) -> Optional[Path]:
+    """The newest stage model of a subject: torsion if written (and not older than the attach
+    output it was made from), else attach, else None."""
+    tor = stage_model_path(subject_dir, subject_id, "torsion")
+    att = stage_model_path(subject_dir, subject_id, "attach")
+    if tor.is_file() and (not att.is_file() or tor.stat().st_mtime >= att.stat().st_mtime):
+        return tor
+    return att if att.is_file() else None
+
+
+def default_mesh_folders(subject=None, generic: Optional[Model] = None, extra=()) -> list[Path]:
+    """Where generic mesh files are looked for: ``extra``, the subject's phalanx_template folder
+    (the opensim-models Geometry folder), the generic model's folder and its Geometry/."""
+    out: list[Path] = [Path(e) for e in extra if e]
+    if subject is not None and getattr(subject, "phalanx_template", None):
+        out.append(Path(subject.phalanx_template))
+    if generic is not None and generic.source:
+        src = Path(generic.source).parent
+        out += [src / "Geometry", src]
+    seen, res = set(), []
+    for p in out:
+        if str(p) not in seen and p.is_dir():
+            seen.add(str(p))
+            res.append(p)
+    return res
+
+
+def _muscle_lengths(model: Model, muscles: Sequence[str]) -> np.ndarray:
+    import casadi as ca
+
+    from ..kinematics import KinematicModel
+
+    km = KinematicModel(model)
+    f = ca.Function("lengths", [km.q], [km.lengths_of(list(muscles))])
+    return np.asarray(f(model.default_q())).reshape(-1)
+
+
+# ------------------------------------------------------------------- attach
+def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Mapping[str, np.ndarray]] = None,
+                mesh_folders: Sequence = (), registration: str = "similarity", prescale: bool = True,
+                markers: bool = True, marker_prefix: Optional[str] = None, name: Optional[str] = None,
+                source: str = "", **placement) -> AttachResult:
+    """The generic model with ``foot`` in place of its talus/calcn/toes (see module doc).
+
+    ``proposals`` (scan frame, ``afm_<ABBR>`` names) supply AFM foot markers
+    the landmark file lacks; ``mesh_folders`` are searched for the generic
+    tibia/fibula meshes (AFM shank markers). ``placement`` goes to
+    :func:`footms.leg.muscle_points.place_foot_muscle_points`
+    (``max_bone_distance``, ``max_registration_residual``, ``template``).
+    """
+    gen = load_generic(generic)
+    sfx = foot.suffix
+    notes: list[str] = []
+    old = {b + sfx for b in GENERIC_FOOT_BODIES}
+    try:
+        ankle = gen.joint_of_child("talus" + sfx)
+    except Exception as exc:
+        raise FootmsInputError(f"generic model '{gen.name}': no joint above talus{sfx} ({exc})") from None
+    tibia = ankle.parent_body
+    if tibia in old:
+        raise FootmsInputError(f"generic model '{gen.name}': talus{sfx} hangs from {tibia}, not from a shank")
+    hanging = [j.name for j in gen.joints if j.parent_body in old and j.child_body not in old]
+    if hanging:
+        raise FootmsInputError(
+            f"generic model '{gen.name}': joint(s) {', '.join(hanging)} hang from the foot bodies that the "
+            "personalized foot replaces; footms cannot re-attach them. Fix: remove them from the generic model.")
+
+    points = place_foot_muscle_points(foot, gen, registration=registration, source=source, **placement)
+    ins = sorted(k for k in foot.landmarks_scan if k.startswith("ins_"))
+    if ins:
+        notes.append(f"landmarks {', '.join(ins)} are not used for path points (the points stay where Gait2392 "
+                     "has them on the bone); name a landmark <muscle>_<r|l>-P<k> to place that point")
+    fm = to_model(foot, root="talocrural")
+
+    # neutral pose: the foot model frame = the generic talus frame (in the tibia)
+    frames = _default_frames(gen, [tibia, "talus" + sfx])
+    Rt, pt = frames[tibia]
+    Ra, pa = frames["talus" + sfx]
+    R_tt = Rt.T @ Ra
+    p_tt = Rt.T @ (pa - pt)
+    tc = foot.joints["talocrural"]
+
+    model = gen.copy()
+    model.name = name or f"{gen.name}_{foot.subject_id}_foot{sfx}"
+    model.credits = (gen.credits + "\n" if gen.credits else "") + (
+        f"Personalized five-segment {foot.side} foot of {foot.subject_id} attached by footms "
+        "(van den Heuvel 2023 method).")
+    # bodies: the five segments where the generic talus was
+    bodies = {}
+    for b in gen.bodies:
+        if b == "talus" + sfx:
+            for nb, nbody in fm.bodies.items():
+                bodies[nb] = nbody
+        elif b not in old:
+            bodies[b] = model.bodies[b]
+    model.bodies = bodies
+    # joints: the five pins where the generic ankle was
+    joints = []
+    for j in model.joints:
+        if j.child_body in old:
+            if j.child_body == "talus" + sfx:
+                for nj in fm.joints:
+                    if nj.name == tc.joint_name:
+                        nj.parent_frame = OffsetFrame(
+                            f"{tibia}_offset", tibia, translation=p_tt.copy(),
+                            orientation=euler_xyz(R_tt @ rotation_with_z(tc.axis_model)))
+                    joints.append(nj)
+            continue
+        joints.append(j)
+    model.joints = joints
+    # muscles
+    by_point = {(p.muscle, p.point): p for p in points}
+    changed = []
+    for m in model.muscles.values():
+        hit = False
+        for pp in m.path.points:
+            if pp.body in old:
+                pl = by_point[(m.name, pp.name)]
+                pp.body = pl.body
+                pp.location = np.asarray(pl.location, float).copy()
+                hit = True
+        if hit:
+            changed.append(m.name)
+    # generic markers on the removed bodies
+    gone = [mk for mk in model.markers.values() if mk.body in old]
+    for mk in gone:
+        del model.markers[mk.name]
+    if gone:
+        notes.append("generic marker(s) on the replaced bodies dropped: " + ", ".join(mk.name for mk in gone))
+    # uninterpreted components that refer to the replaced bodies
+    for key, items in list(model.other_xml.items()):
+        keep = []
+        for x in items:
+            if any(f"/bodyset/{b}<" in x or f"/bodyset/{b}/" in x or f">{b}<" in x for b in old):
+                notes.append(f"{key} component dropped (it refers to a replaced foot body): {x[:80]}...")
+            else:
+                keep.append(x)
+        model.other_xml[key] = keep
+
+    placed_markers: list[PlacedMarker] = []
+    if markers:
+        fmk, n1 = foot_afm_markers(foot, proposals, marker_prefix)
+        smk, n2 = shank_afm_markers(model, foot, mesh_folders=mesh_folders, prefix=marker_prefix)
+        notes += n1 + n2
+        from ..model import Marker
+
+        for pm in smk + fmk:
+            if pm.name in model.markers:
+                notes.append(f"marker {pm.name} replaced the generic marker of that name")
+            model.markers[pm.name] = Marker(pm.name, pm.body, pm.location.copy())
+            placed_markers.append(pm)
+
+    model.validate()
+    table = _prescale(gen, model, changed, prescale)
+    if prescale:
+        for _, r in table.iterrows():
+            m = model.muscles[r["muscle"]]
+            m.optimal_fiber_length = float(r["optimal_fiber_length_new"])
+            m.tendon_slack_length = float(r["tendon_slack_length_new"])
+    else:
+        notes.append("pre-scaling off: optimal fibre and tendon slack lengths are Gait2392's")
+    return AttachResult(model, foot, points, table, placed_markers, notes + list(foot.notes), gen.name)
+
+
+def _prescale(gen: Model, new: Model, muscles: Sequence[str], apply: bool) -> pd.DataFrame:
+    if not muscles:
+        return pd.DataFrame(columns=["muscle"])
+    L0 = _muscle_lengths(gen, muscles)
+    L1 = _muscle_lengths(new, muscles)
+    rows = []
+    for m, l0, l1 in zip(muscles, L0, L1):
+        g = gen.muscles[m]
+        r = float(l1 / l0) if apply else 1.0
+        rows.append({
+            "muscle": m, "length_generic_m": float(l0), "length_new_m": float(l1), "ratio": float(l1 / l0),
+            "optimal_fiber_length_generic": g.optimal_fiber_length, "optimal_fiber_length_new": g.optimal_fiber_length * r,
+            "tendon_slack_length_generic": g.tendon_slack_length, "tendon_slack_length_new": g.tendon_slack_length * r,
+            "max_isometric_force": g.max_isometric_force,
+        })
+    return pd.DataFrame(rows)
+
+
+# ----------------------------------------------------------------- subjects
+def _proposed_afm(subject, foot: PersonalizedFoot, notes: list[str]) -> Optional[dict]:
+    from .afm_markers import FOOT
+
+    if all(f"afm_{a}" in foot.landmarks_scan for a in FOOT):
+        return None
+    try:
+        from ..foot.propose import propose_landmarks
+    except Exception as exc:  # the proposal module is optional
+        notes.append(f"AFM marker proposals unavailable ({exc})")
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ps = propose_landmarks(subject.load_bones(), foot.side, morphological=False)
+        return {k: np.asarray(v, float) for k, v in ps.positions(["afm_marker"]).items()}
+    except Exception as exc:
+        notes.append(f"AFM marker proposals failed ({type(exc).__name__}: {exc})")
+        return None
+
+
+#: public name: AFM foot marker proposals for a subject's foot ({afm_<ABBR>: scan point}) or None
+proposed_afm_markers = _proposed_afm
+
+
+def attach_subject(subject_dir, generic=None, *, mesh_folders: Sequence = (), propose: bool = True,
+                   **kwargs) -> AttachResult:
+    """:func:`attach_foot` for a subject folder (the foot built from its subject.yaml)."""
+    from ..foot.build import build_subject_foot
+    from ..io.subject import load_subject
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        subject = load_subject(subject_dir)
+        foot = build_subject_foot(subject)
+    notes = [str(w.message) for w in caught]
+    gen = load_generic(generic)
+    proposals = _proposed_afm(subject, foot, notes) if propose else None
+    folders = default_mesh_folders(subject, gen, mesh_folders)
+    res = attach_foot(foot, gen, proposals=proposals, mesh_folders=folders, source=str(subject.yaml_path), **kwargs)
+    res.notes = notes + res.notes
+    return res
+
+
+def _csv(df: pd.DataFrame) -> str:
+    return df.to_csv(index=False, float_format="%.9g", lineterminator="\n")
+
+
+def write_attach_outputs(res: AttachResult, out_dir, meshes: bool = True) -> dict[str, Path]:
+    """Write the attached model and its tables (see module doc); returns {kind: path}."""
+    from ..foot.report import write_body_meshes
+    from ..io.osim import write_osim
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    foot = res.foot
+    files = {"model": write_osim(res.model, out / f"{foot.subject_id}_attached.osim")}
+    files["muscle_points"] = atomic_write_text(out / "muscle_points.csv", _csv(res.points_table()))
+    files["prescale"] = atomic_write_text(out / "prescale.csv", _csv(res.prescale))
+    files["markers"] = atomic_write_text(out / "markers.csv", _csv(res.markers_table()))
+    if meshes:
+        (out / "Geometry").mkdir(exist_ok=True)
+        write_body_meshes(foot, out / "Geometry")
+        files["geometry"] = out / "Geometry"
+    files["summary"] = atomic_write_text(out / "attach.yaml", "# footms attach (SI units)\n" + yaml.safe_dump(
+        attach_summary(res), sort_keys=False, default_flow_style=None, width=120))
+    return files
+
+
+def attach_summary(res: AttachResult) -> dict:
+    foot, model = res.foot, res.model
+    sfx = foot.suffix
+    tc = model.joint(foot.joints["talocrural"].joint_name)
+    methods = {}
+    for p in res.points:
+        methods.setdefault(p.method, 0)
+        methods[p.method] += 1
+    return {
+        "subject": foot.subject_id,
+        "side": foot.side,
+        "generic_model": res.generic_name,
+        "model": model.name,
+        "bodies": [s + sfx for s in FOOT_BODIES],
+        "ground_reaction_force_bodies": {k: v + sfx for k, v in GRF_BODIES.items()},
+        "coordinates": [foot.joints[j].coordinate for j in foot.joints],
+        "talocrural_parent_frame": {
+            "body": tc.parent_frame.parent,
+            "translation": [float(x) for x in tc.parent_frame.translation],
+            "orientation_xyz_rad": [float(x) for x in tc.parent_frame.orientation],
+            "z_axis_in_tibia": [float(x) for x in matrix_from_euler_xyz(tc.parent_frame.orientation)[:, 2]],
+        },
+        "muscle_points": methods,
+        "prescale_ratio": {r["muscle"]: float(r["ratio"]) for _, r in res.prescale.iterrows()},
+        "markers": {m.name: m.source for m in res.markers},
+        "notes": list(res.notes),
+    }
+
+
+# ------------------------------------------------------------------- export
+def export_model(model: Model, out_path, mesh_sources: Mapping[str, object] = None,
+                 mesh_folders: Sequence = ()) -> dict:
+    """Write ``model`` and a ``Geometry/`` folder next to it with every mesh it names that can be found.
+
+    ``mesh_sources`` maps mesh file names to (vertices, faces) arrays or to
+    files; other names are looked up in ``mesh_folders``. Returns
+    {"model": path, "meshes": [...], "missing": [...]}.
+    """
+    from ..io.meshes import write_vtp
+    from ..io.osim import write_osim
+    from .torsion import find_mesh_file
+
+    out_path = Path(out_path)
+    geo = out_path.parent / "Geometry"
+    geo.mkdir(parents=True, exist_ok=True)
+    sources = dict(mesh_sources or {})
+    written, missing = [], []
+    names = [g.mesh_file for b in model.bodies.values() for g in b.geometry]
+    names += [g.mesh_file for g in model.ground_geometry]
+    for n in dict.fromkeys(names):
+        dest = geo / n
+        src = sources.get(n)
+        if src is None:
+            src = find_mesh_file(n, mesh_folders)
+        if src is None:
+            missing.append(n)
+            continue
+        if isinstance(src, (str, Path)):
+            tmp = dest.with_name(f".{dest.name}.tmp")
+            shutil.copyfile(src, tmp)
+            tmp.replace(dest)
+        else:
+            v, f = src
+            write_vtp(dest, v, f)
+        written.append(dest)
+    return {"model": write_osim(model, out_path), "meshes": written, "missing": missing}
+
+
+def export_subject(subject_dir, out_dir=None, generic=None, *, mesh_folders: Sequence = (),
+                   **attach_kwargs) -> dict:
+    """The complete personalized model of a subject as .osim + Geometry/ (derivatives/.../export/).
+
+    The model is the torsion stage's when written, else the attach stage's,
+    else attached now. Foot meshes come from the subject's bones; the rotated
+    tibia/fibula from the torsion stage's Geometry/; generic meshes from
+    ``mesh_folders`` (and the defaults of :func:`default_mesh_folders`).
+    Meshes not found are listed (the OpenSim GUI also searches its own
+    Geometry folder, which has the standard Gait2392 meshes).
+    """
+    from ..foot.build import build_subject_foot
+    from ..io.osim import read_osim
+    from ..io.subject import load_subject
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        subject = load_subject(subject_dir)
+        foot = build_subject_foot(subject)
+    gen = load_generic(generic)
+    notes = []
+    path = latest_model_path(subject_dir, subject.id)
+    if path is None:
+        res = attach_subject(subject_dir, gen, mesh_folders=mesh_folders, **attach_kwargs)
+        model = res.model
+        notes.append("no attach/torsion stage output: the foot was attached now (no torsion)")
+        stage = "attach (now)"
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = read_osim(path)
+        stage = path.parent.name
+    model.name = f"{subject.id}_footms"
+    sources: dict[str, object] = {}
+    for seg in foot.segments:
+        for label, m in foot.body_meshes(seg):
+            sources[foot.mesh_file_name(seg, label)] = (np.asarray(m.vertices), np.asarray(m.faces))
+    d = derivatives_dir(subject_dir, subject.id)
+    folders = [d / "torsion" / "Geometry", d / "attach" / "Geometry"] + default_mesh_folders(subject, gen, mesh_folders)
+    target = Path(out_dir) if out_dir is not None else d / "export"
+    target.mkdir(parents=True, exist_ok=True)
+    out = export_model(model, target / f"{subject.id}.osim", sources, folders)
+    out["stage"] = stage
+    out["notes"] = notes
+    out["subject"] = subject.id
+    return out
