@@ -11,7 +11,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-__all__ = ["save_figure", "plot_moment_arms"]
+__all__ = ["save_figure", "plot_moment_arms", "plot_axes_planes", "plot_angle_boxes", "plot_group_curves",
+           "plot_moment_arm_boxes", "plot_marker_errors", "GROUP_COLORS", "group_color",
+           "plot_marker_error_bars"]
 
 
 def save_figure(fig, path: str | Path, dpi: int = 150) -> Path:
@@ -47,5 +49,249 @@ def plot_moment_arms(table: pd.DataFrame, path: str | Path, title: str = "",
     ax.set_ylabel("moment arm / tibia length" if normalize_by else "moment arm (mm)")
     ax.set_title(title or f"Moment arms about {coord}")
     ax.legend(fontsize=7, ncol=2, frameon=False, loc="best")
+    ax.spines[["top", "right"]].set_visible(False)
+    return save_figure(fig, path)
+
+
+GROUP_COLORS = {"control": "#4d4d4d", "varus": "#1f77b4", "cp": "#1f77b4", "equinovarus": "#1f77b4",
+                "cavovarus": "#2ca02c"}
+_EXTRA = ["#d62728", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
+
+
+def group_color(group, groups=()) -> str:
+    """Colour of a group: fixed for control/varus/CP, else from a fixed cycle by its order in ``groups``."""
+    g = str(group).lower()
+    if g in GROUP_COLORS:
+        return GROUP_COLORS[g]
+    others = [str(x).lower() for x in groups if str(x).lower() not in GROUP_COLORS]
+    return _EXTRA[others.index(g) % len(_EXTRA)] if g in others else _EXTRA[0]
+
+
+_PLANE_VIEW = {  # plane -> (title, horizontal label, vertical label)
+    "transverse": ("transverse (superior view)", "mediolateral", "anterior"),
+    "frontal": ("frontal (anterior view)", "subject's left  <->  right", "superior"),
+    "sagittal": ("sagittal (lateral view)", "anterior", "superior"),
+}
+
+
+def plot_axes_planes(table: pd.DataFrame, path, title: str = "", joints=None):
+    """Thesis Figure 3.1: each joint axis (rows) projected on the three planes (columns).
+
+    ``table`` has columns subject, group, joint and ``<plane>_deg``
+    (:func:`footms.study.stats.axis_table_from_foot_yaml`); one line per
+    subject, coloured by group; the angle is drawn from the reference axis of
+    each view (ground for frontal and sagittal, mediolateral for transverse),
+    anticlockwise positive.
+    """
+    import numpy as np
+
+    joints = list(joints) if joints is not None else list(dict.fromkeys(table["joint"]))
+    planes = ("transverse", "frontal", "sagittal")
+    groups = list(dict.fromkeys(table["group"].astype(str)))
+    fig, axs = plt.subplots(len(joints), 3, figsize=(9.0, 2.6 * len(joints)), squeeze=False)
+    for r, j in enumerate(joints):
+        sub = table[table["joint"] == j]
+        for c, p in enumerate(planes):
+            ax = axs[r][c]
+            for _, row in sub.iterrows():
+                t = np.radians(float(row[f"{p}_deg"]))
+                ax.plot([-np.cos(t), np.cos(t)], [-np.sin(t), np.sin(t)], color=group_color(row["group"], groups),
+                        lw=1.4, alpha=0.85)
+            ax.axhline(0, color="0.8", lw=0.7)
+            ax.axvline(0, color="0.8", lw=0.7)
+            ax.set_xlim(-1.1, 1.1)
+            ax.set_ylim(-1.1, 1.1)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(_PLANE_VIEW[p][0], fontsize=9)
+            if c == 0:
+                ax.set_ylabel(j, fontsize=10)
+    handles = [plt.Line2D([0], [0], color=group_color(g, groups), lw=2) for g in groups]
+    fig.legend(handles, groups, loc="lower center", ncol=max(1, len(groups)), frameon=False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+    return save_figure(fig, path)
+
+
+def _boxes(ax, values_by_group, groups, positions):
+    import numpy as np
+
+    data = [np.asarray(values_by_group.get(g, []), float) for g in groups]
+    bp = ax.boxplot([d if len(d) else [np.nan] for d in data], positions=positions, widths=0.6,
+                    showfliers=False, patch_artist=True)
+    for patch, g in zip(bp["boxes"], groups):
+        patch.set_facecolor(group_color(g, groups))
+        patch.set_alpha(0.25)
+    for pos, d, g in zip(positions, data, groups):
+        jitter = np.linspace(-0.12, 0.12, len(d)) if len(d) > 1 else np.zeros(len(d))
+        ax.plot(pos + jitter, d, "o", ms=4, color=group_color(g, groups))
+
+
+def plot_angle_boxes(long: pd.DataFrame, stats: pd.DataFrame | None, path, title: str = "",
+                     alpha: float = 0.05):
+    """Thesis Figure 3.2: box plots with individual points of every axis angle per group;
+    a significant difference (Mann-Whitney p < alpha) is starred and its panel shaded."""
+    quantities = list(dict.fromkeys(long["quantity"]))
+    joints = list(dict.fromkeys(long["joint"]))
+    planes = ("transverse", "frontal", "sagittal")
+    groups = list(dict.fromkeys(long["group"].astype(str)))
+    fig, axs = plt.subplots(len(planes), len(joints), figsize=(2.3 * len(joints), 2.5 * len(planes)),
+                            squeeze=False)
+    for r, p in enumerate(planes):
+        for c, j in enumerate(joints):
+            ax = axs[r][c]
+            q = f"{j} {p}"
+            d = long[long["quantity"] == q]
+            vals = {g: d.loc[d["group"].astype(str) == g, "value"].to_numpy() for g in groups}
+            _boxes(ax, vals, groups, list(range(1, len(groups) + 1)))
+            ax.set_xticks(range(1, len(groups) + 1))
+            ax.set_xticklabels(groups, fontsize=7)
+            ax.tick_params(labelsize=7)
+            if stats is not None and len(stats) and "quantity" in stats:
+                s = stats[stats["quantity"] == q]
+                if len(s):
+                    pmin = float(s["p"].min())
+                    ax.set_title(f"{q}\np = {pmin:.3f}" + (" *" if pmin < alpha else ""), fontsize=8,
+                                 color="#b2182b" if pmin < alpha else "black")
+                    if pmin < alpha:
+                        ax.set_facecolor("#fdecea")
+            else:
+                ax.set_title(q, fontsize=8)
+            if c == 0:
+                ax.set_ylabel("angle (deg)", fontsize=8)
+            ax.spines[["top", "right"]].set_visible(False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_moment_arm_boxes(summary: pd.DataFrame, stats: pd.DataFrame | None, path, joint: str,
+                          title: str = "", alpha: float = 0.05):
+    """Thesis Figures 3.3-3.5: normalized moment arm per muscle and group about one joint."""
+    d = summary[summary["joint"] == joint]
+    muscles = list(dict.fromkeys(d["muscle"]))
+    groups = list(dict.fromkeys(d["group"].astype(str)))
+    fig, ax = plt.subplots(figsize=(min(14.0, max(6.0, 0.6 * len(muscles) * len(groups))), 3.8))
+    width = len(groups) + 1
+    stars = []
+    for k, m in enumerate(muscles):
+        dm = d[d["muscle"] == m]
+        vals = {g: dm.loc[dm["group"].astype(str) == g, "moment_arm"].to_numpy() for g in groups}
+        pos = [k * width + i + 1 for i in range(len(groups))]
+        _boxes(ax, vals, groups, pos)
+        if stats is not None and len(stats) and "muscle" in stats:
+            s = stats[(stats["muscle"] == m) & (stats["joint"] == joint)]
+            if len(s) and float(s["p"].min()) < alpha:
+                stars.append(pos[0] + 0.5 * (len(groups) - 1))
+    lo, hi = ax.get_ylim()
+    for x in stars:
+        ax.text(x, hi, "*", ha="center", va="bottom", color="#b2182b", fontsize=14)
+    ax.set_ylim(lo, hi + 0.08 * (hi - lo))
+    ax.set_xticks([k * width + 0.5 * (len(groups) + 1) for k in range(len(muscles))])
+    ax.set_xticklabels(muscles, rotation=45, ha="right", fontsize=8)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_ylabel("moment arm / tibia length")
+    ax.set_title(title or f"Normalized moment arms about the {joint} joint")
+    ax.spines[["top", "right"]].set_visible(False)
+    return save_figure(fig, path)
+
+
+def plot_group_curves(curves, path, ylabel: str = "", title: str = "", xlabel: str = "stride (%)"):
+    """Stride-normalized curves (IK angles, ID moments, activations): one line per subject
+    (already averaged over its trials), coloured by group, group mean thick.
+
+    ``curves``: {panel title: [(subject, group, y (n,)), ...]}.
+    """
+    import numpy as np
+
+    panels = list(curves)
+    ncol = min(3, max(1, len(panels)))
+    nrow = -(-len(panels) // ncol)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False)
+    groups = list(dict.fromkeys(str(g) for p in panels for _, g, _ in curves[p]))
+    for k, p in enumerate(panels):
+        ax = axs[k // ncol][k % ncol]
+        by_group: dict[str, list] = {}
+        for sid, g, y in curves[p]:
+            y = np.asarray(y, float)
+            x = np.linspace(0, 100, len(y))
+            ax.plot(x, y, color=group_color(g, groups), lw=0.9, alpha=0.5)
+            by_group.setdefault(str(g), []).append(y)
+        for g, ys in by_group.items():
+            n = min(len(y) for y in ys)
+            ax.plot(np.linspace(0, 100, n), np.mean([y[:n] for y in ys], axis=0), color=group_color(g, groups),
+                    lw=2.2, label=g)
+        ax.set_title(p, fontsize=9)
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.set_ylabel(ylabel, fontsize=8)
+        ax.spines[["top", "right"]].set_visible(False)
+    for k in range(len(panels), nrow * ncol):
+        axs[k // ncol][k % ncol].axis("off")
+    if panels:
+        axs[0][0].legend(fontsize=7, frameon=False)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_marker_errors(errors: pd.DataFrame, path, title: str = ""):
+    """Thesis Figure 3.7: RMS marker error per foot marker (mm), one point per subject, box per group."""
+    markers = list(dict.fromkeys(errors["marker"]))
+    groups = list(dict.fromkeys(errors["group"].astype(str)))
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.7 * len(markers) * len(groups)), 3.6))
+    width = len(groups) + 1
+    for k, m in enumerate(markers):
+        d = errors[errors["marker"] == m]
+        vals = {g: d.loc[d["group"].astype(str) == g, "rms_mm"].to_numpy() for g in groups}
+        _boxes(ax, vals, groups, [k * width + i + 1 for i in range(len(groups))])
+    ax.set_xticks([k * width + 0.5 * (len(groups) + 1) for k in range(len(markers))])
+    ax.set_xticklabels(markers, fontsize=8)
+    ax.set_ylabel("RMS marker error (mm)")
+    ax.set_ylim(bottom=0)
+    handles = [plt.Line2D([0], [0], color=group_color(g, groups), marker="o", ls="") for g in groups]
+    ax.legend(handles, groups, frameon=False, fontsize=8)
+    ax.set_title(title or "IK marker errors of the foot markers")
+    ax.spines[["top", "right"]].set_visible(False)
+    return save_figure(fig, path)
+
+
+def plot_marker_error_bars(errors: pd.DataFrame, path, title: str = "", color_by: str | None = "body"):
+    """Thesis Figure 3.7 for one trial (or an average): a bar of the RMS error per marker (mm) with
+    its maximum as a dot above it.
+
+    ``errors`` has columns marker, rms_mm, max_mm (e.g.
+    :func:`footms.analyses.synthetic_trials.marker_error_table`); bars are coloured by
+    ``color_by`` (e.g. the marker's body) when that column is present.
+    """
+    import numpy as np
+
+    markers = list(errors["marker"])
+    x = np.arange(len(markers))
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.42 * len(markers) + 1.5), 3.6))
+    cols = ["#7f7f7f"] * len(markers)
+    handles = []
+    if color_by and color_by in errors:
+        cats = list(dict.fromkeys(errors[color_by].astype(str)))
+        pal = dict(zip(cats, plt.cm.tab10.colors))
+        cols = [pal[str(c)] for c in errors[color_by]]
+        handles = [plt.Rectangle((0, 0), 1, 1, color=pal[c]) for c in cats]
+    ax.bar(x, errors["rms_mm"], color=cols, width=0.7)
+    ax.plot(x, errors["max_mm"], "v", color="black", ms=5)
+    ax.set_xticks(x)
+    ax.set_xticklabels(markers, rotation=60, ha="right", fontsize=8)
+    ax.set_ylabel("marker error (mm)")
+    top = float(np.nanmax(np.r_[errors["max_mm"].to_numpy(float), errors["rms_mm"].to_numpy(float), 1e-3]))
+    ax.set_ylim(0, 1.35 * top)
+    proxies = [plt.Rectangle((0, 0), 1, 1, color="#7f7f7f"), plt.Line2D([0], [0], marker="v", color="black", ls="")]
+    leg = ax.legend(proxies, ["RMS", "max"], frameon=False, fontsize=8, loc="upper left", ncol=2)
+    if handles:
+        ax.add_artist(leg)
+        ax.legend(handles, cats, frameon=False, fontsize=7, loc="upper right", ncol=2)
+    ax.set_title(title or "IK marker errors per marker (bar: RMS, triangle: max)")
     ax.spines[["top", "right"]].set_visible(False)
     return save_figure(fig, path)
