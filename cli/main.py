@@ -26,6 +26,7 @@ COMMANDS = [
     ("cli.demo_cmd", "demo"),
     ("cli.run_cmd", "run"),
     ("cli.study_cmd", "study"),
+    ("cli.so_cmd", "so"),
 ]
 
 

@@ -1,0 +1,314 @@
+"""Muscle curves of OpenSim's Thelen2003Muscle, as NumPy- and CasADi-friendly functions.
+
+Every function takes floats, NumPy arrays or CasADi ``SX``/``MX``/``DM``
+expressions and returns the same kind; branches use ``np.where`` or
+``casadi.if_else``. Lengths are normalized by the optimal fibre length,
+velocities by ``optimal_fiber_length * max_contraction_velocity`` (OpenSim's
+``normFiberVelocity``), forces by the maximum isometric force.
+
+What OpenSim 4.6 computes (``Thelen2003Muscle.cpp``,
+``MuscleFixedWidthPennationModel.cpp``) and these functions reproduce:
+
+* active force-length (Gaussian) ``fal = exp(-(lceN - 1)^2 / KshapeActive)``;
+* passive force-length ``fpe = (exp(KshapePassive (lceN - 1) / FmaxMuscleStrain) - 1)
+  / (exp(KshapePassive) - 1)`` for ``lceN > 1``, else 0;
+* force-velocity: Thelen's (2003) eqs. 6-7 give the normalized fibre
+  velocity ``dlceN`` of a force ``fv`` (``calcdlceN``); OpenSim inverts them
+  by Newton iterations (``calcfvInv``, tolerance 1e-6, then ``max(0, fv)``).
+  The inverse is closed form on each of its four pieces, which is what
+  :func:`thelen_fv` evaluates: concentric
+  ``fv = (k + v) / (k - v / Af)`` with ``k = 0.25 + 0.75 a``, eccentric
+  ``fv = (D Flen + 1) / (1 + D)`` with ``D = v (2 + 2/Af) / (k (Flen - 1))``,
+  and the linear extrapolations below ``fv = 0`` (clipped to 0) and above
+  ``fv = fv_linear_extrap_threshold * Flen``;
+* the pennation model with constant thickness (fixed width):
+  ``h = lopt sin(alpha_opt)``, fibre length ``lm = sqrt(h^2 + (lMT - lTs)^2)``
+  for a rigid tendon, ``sin(alpha) = h / lm`` (capped at the maximum
+  pennation angle), fibre velocity ``vm = vMT cos(alpha)``;
+* the rigid-tendon active fibre force along the tendon at activation ``a``
+  that StaticOptimization uses as a muscle's strength
+  (``calcInextensibleTendonActiveFiberForce``):
+  ``Fmax a fal(lm / lopt) fv(vm / (lopt vmax)) cos(alpha)`` (0 when the fibre is
+  shorter than the model's minimum fibre length).
+
+Only Thelen2003Muscle is modelled; :func:`muscle_parameters` raises
+:class:`NotImplementedError` naming any other muscle type.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+try:  # casadi is a dependency of footms, but keep NumPy use importable without it
+    import casadi as ca
+except ImportError:  # pragma: no cover
+    ca = None
+
+__all__ = [
+    "ThelenParameters",
+    "SUPPORTED_MUSCLE_TYPES",
+    "muscle_parameters",
+    "thelen_active_force_length",
+    "thelen_passive_force_length",
+    "thelen_fv",
+    "thelen_dlceN",
+    "fixed_width_fiber_length",
+    "fixed_width_pennation_angle",
+    "rigid_tendon_active_force",
+    "rigid_tendon_state",
+]
+
+SUPPORTED_MUSCLE_TYPES = ("Thelen2003Muscle",)
+
+# Thelen2003Muscle defaults of OpenSim 4.6 (constructProperties)
+_DEFAULTS = {
+    "FmaxTendonStrain": 0.04,
+    "FmaxMuscleStrain": 0.6,
+    "KshapeActive": 0.45,
+    "KshapePassive": 5.0,
+    "Af": 0.25,
+    "Flen": 1.4,
+    "fv_linear_extrap_threshold": 0.95,
+    "maximum_pennation_angle": math.acos(0.1),
+    "minimum_activation": 0.01,
+}
+
+
+def _is_casadi(*xs: Any) -> bool:
+    return ca is not None and any(isinstance(x, (ca.SX, ca.MX, ca.DM)) for x in xs)
+
+
+def _where(cond, a, b, sym: bool):
+    return ca.if_else(cond, a, b) if sym else np.where(cond, a, b)
+
+
+def _exp(x, sym: bool):
+    return ca.exp(x) if sym else np.exp(x)
+
+
+@dataclass(frozen=True)
+class ThelenParameters:
+    """Parameters of one Thelen2003Muscle (SI: N, m, rad, optimal lengths/s).
+
+    ``min_control``/``max_control`` are the activation bounds StaticOptimization
+    uses (OpenSim's default ``min_control`` is ``minimum_activation``, 0.01).
+    """
+
+    name: str
+    max_isometric_force: float
+    optimal_fiber_length: float
+    tendon_slack_length: float
+    pennation_angle_at_optimal: float = 0.0
+    max_contraction_velocity: float = 10.0
+    KshapeActive: float = _DEFAULTS["KshapeActive"]
+    KshapePassive: float = _DEFAULTS["KshapePassive"]
+    FmaxMuscleStrain: float = _DEFAULTS["FmaxMuscleStrain"]
+    FmaxTendonStrain: float = _DEFAULTS["FmaxTendonStrain"]
+    Af: float = _DEFAULTS["Af"]
+    Flen: float = _DEFAULTS["Flen"]
+    fv_linear_extrap_threshold: float = _DEFAULTS["fv_linear_extrap_threshold"]
+    maximum_pennation_angle: float = _DEFAULTS["maximum_pennation_angle"]
+    minimum_activation: float = _DEFAULTS["minimum_activation"]
+    min_control: float = _DEFAULTS["minimum_activation"]
+    max_control: float = 1.0
+
+    @property
+    def parallelogram_height(self) -> float:
+        """Constant fibre thickness ``lopt sin(alpha_opt)``, m."""
+        return self.optimal_fiber_length * math.sin(self.pennation_angle_at_optimal)
+
+    @property
+    def minimum_fiber_length(self) -> float:
+        """OpenSim's minimum fibre length (at the maximum pennation angle, or 1 % of lopt), m."""
+        if self.maximum_pennation_angle > _SIGNIFICANT_REAL:
+            return self.parallelogram_height / math.sin(self.maximum_pennation_angle)
+        return 0.01 * self.optimal_fiber_length
+
+    @property
+    def minimum_fiber_length_along_tendon(self) -> float:
+        """m."""
+        return self.minimum_fiber_length * math.cos(self.maximum_pennation_angle)
+
+
+_SIGNIFICANT_REAL = 2.220446049250313e-16 ** 0.875  # SimTK::SignificantReal (eps^7/8)
+
+
+def muscle_parameters(muscle) -> ThelenParameters:
+    """:class:`ThelenParameters` of a :class:`footms.model.Muscle`.
+
+    Properties absent from the file take OpenSim 4.6's Thelen2003Muscle
+    defaults. Raises :class:`NotImplementedError` for any other muscle type
+    (Millard2012EquilibriumMuscle, Schutte1993Muscle, ...), naming it.
+    """
+    if muscle.type not in SUPPORTED_MUSCLE_TYPES:
+        raise NotImplementedError(
+            f"muscle {muscle.name!r} is a {muscle.type}; footms' muscle curves cover "
+            f"{', '.join(SUPPORTED_MUSCLE_TYPES)} only (convert the model's muscles to "
+            "Thelen2003Muscle, or add the curves of this type to footms.analyses.muscle_curves)"
+        )
+    p = {k: muscle.prop(k, v) for k, v in _DEFAULTS.items()}
+    min_act = p["minimum_activation"]
+    return ThelenParameters(
+        name=muscle.name,
+        max_isometric_force=float(muscle.max_isometric_force),
+        optimal_fiber_length=float(muscle.optimal_fiber_length),
+        tendon_slack_length=float(muscle.tendon_slack_length),
+        pennation_angle_at_optimal=float(muscle.pennation_angle_at_optimal),
+        max_contraction_velocity=float(muscle.max_contraction_velocity),
+        KshapeActive=p["KshapeActive"], KshapePassive=p["KshapePassive"],
+        FmaxMuscleStrain=p["FmaxMuscleStrain"], FmaxTendonStrain=p["FmaxTendonStrain"],
+        Af=p["Af"], Flen=p["Flen"],
+        fv_linear_extrap_threshold=p["fv_linear_extrap_threshold"],
+        maximum_pennation_angle=p["maximum_pennation_angle"],
+        minimum_activation=min_act,
+        min_control=muscle.prop("min_control", min_act),
+        max_control=muscle.prop("max_control", 1.0),
+    )
+
+
+# ------------------------------------------------------------------ curves
+def thelen_active_force_length(lceN, KshapeActive: float = _DEFAULTS["KshapeActive"]):
+    """Active force-length multiplier (dimensionless) at normalized fibre length ``lceN``."""
+    sym = _is_casadi(lceN)
+    x = (lceN - 1.0) * (lceN - 1.0)
+    return _exp(-x / KshapeActive, sym)
+
+
+def thelen_passive_force_length(lceN, KshapePassive: float = _DEFAULTS["KshapePassive"],
+                                FmaxMuscleStrain: float = _DEFAULTS["FmaxMuscleStrain"]):
+    """Passive force-length multiplier (of Fmax) at ``lceN``; 0 for ``lceN <= 1``."""
+    sym = _is_casadi(lceN)
+    val = (_exp(KshapePassive * (lceN - 1.0) / FmaxMuscleStrain, sym) - 1.0) / (math.exp(KshapePassive) - 1.0)
+    return _where(lceN > 1.0, val, 0.0 * lceN, sym)
+
+
+def _fv_constants(a, Af: float, Flen: float, thresh: float):
+    k = 0.25 + 0.75 * a
+    c = (2.0 + 2.0 / Af) / (Flen - 1.0)  # eccentric: dlceN = k (f-1) / (c (Flen - f))
+    f0 = thresh * Flen
+    bn = c * (Flen - f0)
+    dlce0 = k * (f0 - 1.0) / bn
+    slope = k / bn + k * (f0 - 1.0) * c / (bn * bn)  # d dlceN / d f at f0 (db/df = -c)
+    return k, c, f0, dlce0, slope
+
+
+def thelen_dlceN(fv, activation=1.0, Af: float = _DEFAULTS["Af"], Flen: float = _DEFAULTS["Flen"],
+                 fv_linear_extrap_threshold: float = _DEFAULTS["fv_linear_extrap_threshold"]):
+    """Normalized fibre velocity (``v / (lopt vmax)``, + lengthening) of a force-velocity multiplier.
+
+    OpenSim's ``Thelen2003Muscle::calcdlceN`` written for ``fv = Fm / (a fal)``
+    (it does not depend on ``fal``).
+    """
+    sym = _is_casadi(fv, activation)
+    k, c, f0, dlce0, slope = _fv_constants(activation, Af, Flen, fv_linear_extrap_threshold)
+    conc = k * (fv - 1.0) / (1.0 + fv / Af)
+    ecc = k * (fv - 1.0) / (c * (Flen - fv))
+    lin_lo = -k + k * (1.0 + 1.0 / Af) * fv  # from fv = 0
+    lin_hi = dlce0 + slope * (fv - f0)
+    inner = _where(fv <= 1.0, conc, ecc, sym)
+    return _where(fv <= 0.0, lin_lo, _where(fv >= f0, lin_hi, inner, sym), sym)
+
+
+def thelen_fv(dlceN, activation=1.0, Af: float = _DEFAULTS["Af"], Flen: float = _DEFAULTS["Flen"],
+              fv_linear_extrap_threshold: float = _DEFAULTS["fv_linear_extrap_threshold"]):
+    """Force-velocity multiplier at normalized fibre velocity ``dlceN`` (+ lengthening).
+
+    The exact inverse of :func:`thelen_dlceN` (OpenSim's ``calcfvInv``, which
+    clips negative results to 0): 1 at rest, 0 at ``dlceN <= -(0.25 + 0.75 a)``,
+    rising towards ``Flen`` when lengthening and linear beyond
+    ``fv_linear_extrap_threshold * Flen``.
+    """
+    sym = _is_casadi(dlceN, activation)
+    k, c, f0, dlce0, slope = _fv_constants(activation, Af, Flen, fv_linear_extrap_threshold)
+    v = dlceN if sym else np.asarray(dlceN, dtype=float)
+    with contextlib.nullcontext() if sym else np.errstate(divide="ignore", invalid="ignore"):
+        conc = (k + v) / (k - v / Af)
+        D = v * c / k
+        ecc = (D * Flen + 1.0) / (1.0 + D)
+        lin_hi = f0 + (v - dlce0) / slope
+        conc = _where(v <= -k, 0.0 * v, conc, sym)
+        res = _where(v <= 0.0, conc, _where(v >= dlce0, lin_hi, ecc, sym), sym)
+    return ca.fmax(res, 0.0) if sym else np.maximum(res, 0.0)
+
+
+# ------------------------------------------------------------------ pennation
+def fixed_width_fiber_length(lMT, p: ThelenParameters):
+    """Fibre length (m) for muscle-tendon length ``lMT`` (m) and a rigid tendon.
+
+    ``sqrt(h^2 + (lMT - lTs)^2)``, or the minimum fibre length when the fibre
+    along the tendon is shorter than its minimum (OpenSim's ``calcFiberLength``).
+    """
+    sym = _is_casadi(lMT)
+    h = p.parallelogram_height
+    at = lMT - p.tendon_slack_length
+    full = (ca.sqrt if sym else np.sqrt)(h * h + at * at)
+    return _where(at >= p.minimum_fiber_length_along_tendon, full,
+                  p.minimum_fiber_length + 0.0 * at, sym)
+
+
+def fixed_width_pennation_angle(lm, p: ThelenParameters):
+    """Pennation angle (rad) at fibre length ``lm`` (m): ``asin(h / lm)``, capped."""
+    sym = _is_casadi(lm)
+    if p.pennation_angle_at_optimal <= 2.220446049250313e-16:
+        return 0.0 * lm
+    smax = math.sin(p.maximum_pennation_angle)
+    if sym:
+        s = p.parallelogram_height / lm
+        ok = ca.logic_and(lm > p.minimum_fiber_length, s < smax)
+        return ca.if_else(ok, ca.asin(ca.fmin(s, 1.0)), p.maximum_pennation_angle + 0.0 * lm)
+    lm = np.asarray(lm, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = p.parallelogram_height / lm
+        ok = (lm > p.minimum_fiber_length) & (s < smax)
+        return np.where(ok, np.arcsin(np.clip(s, -1.0, 1.0)), p.maximum_pennation_angle)
+
+
+def rigid_tendon_state(lMT, vMT, p: ThelenParameters):
+    """Fibre length (m), pennation angle (rad) and normalized fibre velocity for a rigid tendon.
+
+    ``vMT`` is the muscle-tendon lengthening speed, m/s. The normalized
+    velocity is ``vMT cos(alpha) / (lopt vmax)`` (OpenSim's
+    ``calcFiberVelocity`` with zero tendon velocity).
+    """
+    sym = _is_casadi(lMT, vMT)
+    lm = fixed_width_fiber_length(lMT, p)
+    phi = fixed_width_pennation_angle(lm, p)
+    cos = ca.cos if sym else np.cos
+    vN = vMT * cos(phi) / (p.optimal_fiber_length * p.max_contraction_velocity)
+    return lm, phi, vN
+
+
+def rigid_tendon_active_force(lMT, vMT, p: ThelenParameters, activation=1.0):
+    """Active fibre force along the tendon (N) with a rigid tendon.
+
+    OpenSim's ``Thelen2003Muscle::calcInextensibleTendonActiveFiberForce``:
+    ``Fmax a fal fv cos(alpha)`` with ``a`` clamped to
+    ``[minimum_activation, 1]``, the fibre length clamped at its minimum for
+    ``fal``, and 0 when the fibre is not longer than its minimum.
+    StaticOptimization calls it with ``a = 1``: the force a muscle makes per
+    unit activation.
+
+    Parameters
+    ----------
+    lMT : muscle-tendon (path) length, m
+    vMT : path lengthening speed, m/s
+    p : ThelenParameters
+    activation : float or expression
+    """
+    sym = _is_casadi(lMT, vMT, activation)
+    if sym:
+        a = ca.fmin(ca.fmax(activation, p.minimum_activation), 1.0)
+    else:
+        a = np.clip(activation, p.minimum_activation, 1.0)
+    lm, phi, vN = rigid_tendon_state(lMT, vMT, p)
+    lmin = p.minimum_fiber_length
+    lclamp = ca.fmax(lm, lmin) if sym else np.maximum(lm, lmin)
+    fal = thelen_active_force_length(lclamp / p.optimal_fiber_length, p.KshapeActive)
+    fv = thelen_fv(vN, a, p.Af, p.Flen, p.fv_linear_extrap_threshold)
+    cos = ca.cos if sym else np.cos
+    force = p.max_isometric_force * a * fal * fv * cos(phi)
+    return _where(lm > lmin, force, 0.0 * force, sym)
