@@ -4,8 +4,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 FOOTMS := $(VENV)/bin/footms
 OUT    ?= out
+STUDY  ?= configs/demo_study.yaml
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test bench clean cohort report
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,12 +22,25 @@ demo: install
 	$(FOOTMS) moment-arms gait2392 --coordinate ankle_angle_r --out $(OUT)/gait2392
 	$(FOOTMS) moment-arms gait2392 --coordinate subtalar_angle_r --out $(OUT)/gait2392
 	@echo "results in $(OUT)/gait2392"
+	$(FOOTMS) demo $(OUT)/demo
+	$(FOOTMS) study $(OUT)/demo/study.yaml -q
 
 test: install
 	$(PY) -m pytest -q
 
 bench: install
 	$(PY) benchmarks/moment_arms.py
+
+# Every subject of $(STUDY) through file targets (one stamp per subject, in the generated
+# derivatives/footms/<study>/subjects.mk): `make cohort STUDY=configs/study.yaml -j4` runs the
+# subjects in parallel and reruns only those whose inputs or configs changed.
+cohort: install
+	@mk=$$($(FOOTMS) study $(STUDY) --makefile) && \
+	  $(MAKE) --no-print-directory -f "$$mk" FOOTMS=$(abspath $(FOOTMS)) cohort
+
+# Group statistics, figures and the HTML report of $(STUDY) (after the cohort has run).
+report: cohort
+	$(FOOTMS) study $(STUDY) --no-run
 
 clean:
 	rm -rf $(OUT)

@@ -1,0 +1,638 @@
+"""Pipeline and study configuration: one schema, thesis defaults, clear errors.
+
+Two kinds of YAML file:
+
+* a **pipeline config** (``configs/default.yaml``): one section per stage
+  (``build_foot``, ``attach``, ``torsion``, ``axes``, ``moment_arms``,
+  ``scale``, ``ik``, ``id``, ``so``) plus ``stages`` and ``gait``. Every
+  option and its default (the thesis value, van den Heuvel 2023) is in
+  :data:`PIPELINE_SCHEMA`; ``configs/default.yaml`` is exactly
+  :func:`default_config_text` (a test checks it). A config file may give any
+  subset: the rest are the defaults.
+* a **study config** (``configs/study.yaml``, ``configs/demo_study.yaml``):
+  subjects, groups, trials, stages, the pipeline config and per-study /
+  per-subject overrides, statistics and report settings
+  (:data:`STUDY_SCHEMA`, :func:`load_study`).
+
+Validation (:func:`validate`) lists every problem at once, each naming the
+file and the dotted key: an unknown key (with the closest known key
+suggested), a value of the wrong type or outside its range or choices, a file
+that does not exist.
+
+Precedence for a subject: schema defaults < pipeline config file < study
+``overrides`` < the subject's ``overrides`` in the study. For the foot,
+a method option written in the subject's own ``subject.yaml`` (e.g.
+``inertia``, ``foot_mass_fraction``) wins over the config for that subject.
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Optional, Sequence
+
+import yaml
+
+from ..io.errors import FootmsInputError
+
+__all__ = [
+    "Opt",
+    "STAGE_ORDER",
+    "STAGE_SECTIONS",
+    "PIPELINE_SCHEMA",
+    "STUDY_SCHEMA",
+    "FootmsConfigError",
+    "PipelineConfig",
+    "Study",
+    "StudySubject",
+    "validate",
+    "defaults",
+    "deep_merge",
+    "load_config",
+    "load_study",
+    "default_config_text",
+    "canonical_hash",
+    "DEFAULT_CONFIG",
+]
+
+
+class FootmsConfigError(FootmsInputError):
+    """A configuration file problem (the message names the file and the key)."""
+
+
+@dataclass
+class Opt:
+    """One option: its kind, default, help text and limits.
+
+    ``kind``: ``float``, ``int``, ``bool``, ``str``, ``choice``, ``list``
+    (of ``item`` kind), ``mapping`` (free-form, checked by the stage),
+    ``file`` (a path that must exist, relative to the file it is written
+    in), ``range`` (two numbers), ``any``.
+    """
+
+    kind: str
+    default: Any = None
+    help: str = ""
+    choices: Optional[Sequence[Any]] = None
+    minimum: Optional[float] = None
+    maximum: Optional[float] = None
+    nullable: bool = False
+    item: Optional[str] = None
+
+
+#: the pipeline stages in order; a stage runs when its module is installed
+STAGE_ORDER = ("build-foot", "attach", "torsion", "axes", "moment-arms", "scale", "ik", "id", "so")
+#: stage -> its config section
+STAGE_SECTIONS = {s: s.replace("-", "_") for s in STAGE_ORDER}
+
+EXTRINSIC_MUSCLES = ["tib_ant", "ext_hal", "ext_dig", "per_tert", "soleus", "med_gas", "lat_gas",
+                     "tib_post", "flex_dig", "flex_hal", "per_long", "per_brev"]
+
+# A section is a dict name -> Opt | dict (sub-section); "_help" is the section comment.
+PIPELINE_SCHEMA: dict[str, Any] = {
+    "version": Opt("int", 1, "config format version", minimum=1, maximum=1),
+    "stages": Opt("list", list(STAGE_ORDER), "stages to run, in pipeline order (a stage whose module is "
+                  "not installed is skipped with a note)", item="choice", choices=STAGE_ORDER),
+    "build_foot": {
+        "_help": "`footms build-foot`: the five-segment foot from meshes + landmarks (thesis 2.3.1-2.3.3); "
+                 "an option written in subject.yaml wins for that subject",
+        "foot_mass_fraction": Opt("float", 0.014, "foot mass / body mass (Dempster 1955)", minimum=1e-4, maximum=0.2),
+        "toes_volume_ratio": Opt("float", 3.17, "forefoot / toes volume when phalanges are missing (Pietak et al. 2013)",
+                                 minimum=0.1),
+        "toes_length_ratio": Opt("float", 1.4, "forefoot / toes length (Pietak et al. 2013; Appendix A)", minimum=0.1),
+        "inertia": Opt("choice", "auto", "segment inertia: geometric (Appendix-A solids from static-trial "
+                       "marker distances), mesh (uniform density), auto (geometric when dimensions are given)",
+                       choices=["auto", "geometric", "mesh"]),
+        "floor": Opt("choice", "hull", "floor plane: largest downward convex-hull face, or the lowest vertex "
+                     "(needs `up` in subject.yaml)", choices=["hull", "lowest"]),
+        "max_floor_tilt_deg": Opt("float", 30.0, "largest tilt of the floor face from the landmark floor plane, deg",
+                                  minimum=0.0, maximum=89.0),
+        "min_separation_mm": Opt("float", 2.0, "smallest distance between two landmarks that define an axis, mm",
+                                 minimum=0.0),
+        "png": Opt("bool", True, "write foot.png (three views)"),
+        "osim": Opt("bool", True, "write foot.osim (the foot alone)"),
+    },
+    "attach": {
+        "_help": "`footms attach`: the foot on the generic Gait2392 leg, foot muscle points on the personal bones, "
+                 "AFM virtual markers (thesis 2.3.4, 2.5.1)",
+        "generic_model": Opt("str", "gait2392", "generic full-body model (.osim path or embedded name)"),
+        "registration": Opt("choice", "similarity", "map of the generic foot muscle points onto the personal bones "
+                            "(landmark-driven, per segment) where no landmark names the point",
+                            choices=["similarity", "rigid", "affine"]),
+        "max_registration_residual_mm": Opt("float", 15.0, "largest landmark misfit of a segment's registration "
+                                            "to the Gait2392 template foot, mm", minimum=0.0),
+        "max_bone_distance_mm": Opt("float", 30.0, "largest distance of a placed muscle point from its segment's "
+                                    "bones, mm", minimum=0.0),
+        "prescale_muscles": Opt("bool", True, "pre-scale optimal fibre and tendon slack length by the new/old "
+                                "muscle-tendon length at the default pose"),
+        "afm_markers": Opt("bool", True, "add the Amsterdam Foot Model virtual markers (Appendix B)"),
+        "propose_afm": Opt("bool", True, "propose AFM foot markers on the bone meshes where the landmark file has "
+                           "no afm_<ABBR> point"),
+    },
+    "torsion": {
+        "_help": "`footms torsion`: tibial torsion as the Torsion Tool (Veerkamp et al. 2021); negative = external",
+        "apply": Opt("bool", True, "apply the subject's tibial torsion (false: 0 deg)"),
+        "angle_deg": Opt("float", None, "torsion to apply, deg (null: measured on the static trial minus the generic "
+                         "offset)", nullable=True),
+        "knee_markers": Opt("list", None, "lateral, medial femoral epicondyle markers without the R/L prefix (null: "
+                            "common names, e.g. KNE, KNM)", nullable=True, item="str"),
+        "ankle_markers": Opt("list", None, "lateral, medial malleolus markers without the R/L prefix (null: common "
+                             "names, e.g. LM, MM)", nullable=True, item="str"),
+        "offset_method": Opt("choice", "joint-axes", "virtual markers of the generic model for its own torsion "
+                             "(about -6 to -9 deg for Gait2392)", choices=["joint-axes", "meshes"]),
+        "generic_offset_deg": Opt("float", None, "generic tibia torsion, deg (null: measured on the generic model's "
+                                  "virtual markers)", nullable=True),
+    },
+    "axes": {
+        "_help": "`footms axes`: joint axis orientations (thesis 2.5.2, Figures 3.1-3.2)",
+        "joints": Opt("list", ["talocrural", "subtalar", "chopart", "lisfranc", "mtp"], "joints reported",
+                      item="choice", choices=["talocrural", "subtalar", "chopart", "lisfranc", "mtp"]),
+        "png": Opt("bool", True, "write the three-plane figure"),
+    },
+    "moment_arms": {
+        "_help": "`footms axes` moment arms: the extrinsic foot muscles about the hindfoot joints, normalized by "
+                 "tibia length (knee - malleoli markers of the static trial; thesis 2.5.2, Figures 3.3-3.5)",
+        "joints": Opt("list", ["talocrural", "subtalar", "chopart"], "joints swept over their range (the others at "
+                      "default)", item="choice", choices=["talocrural", "subtalar", "chopart", "lisfranc", "mtp"]),
+        "muscles": Opt("list", list(EXTRINSIC_MUSCLES), "muscles (Table 2.3; side suffix added)", item="str"),
+        "points": Opt("int", 41, "angles per sweep", minimum=2, maximum=100000),
+        "png": Opt("bool", True, "write the plots"),
+    },
+    "scale": {
+        "_help": "`footms scale`: generic body scaled to the subject, personalized foot kept (thesis 2.5.1); "
+                 "the keys of the `scale:` section of `footms scale --config`",
+        "mass": Opt("float", None, "subject mass, kg (null: subject.yaml body_mass)", nullable=True, minimum=1.0),
+        "marker_set_file": Opt("str", None, "OpenSim MarkerSet merged into the model before scaling (full-body "
+                               "markers), relative to the subject folder (null: subject.yaml trials.marker_set, if "
+                               "any)", nullable=True),
+        "exclude_bodies": Opt("list", None, "bodies kept at factor 1 (null: the personalized foot segments)",
+                              nullable=True, item="str"),
+        "scaler": Opt("mapping", {
+            "preserve_mass_distribution": True,
+            "time_range": None,
+            "measurements": {
+                "pelvis": {"marker_pairs": [["RASI", "LASI"]], "bodies": {"pelvis": "XYZ"}},
+                "thigh": {"marker_pairs": [["{S}ASI", "{S}KNE"], ["{O}ASI", "{O}KNE"]],
+                          "bodies": {"femur_{s}": "XYZ", "femur_{o}": "XYZ"}},
+                "shank": {"marker_pairs": [["{S}KNE", "{S}LM"], ["{O}KNE", "{O}LM"]],
+                          "bodies": {"tibia_{s}": "XYZ", "tibia_{o}": "XYZ"}},
+                "generic_foot": {"marker_pairs": [["{O}HEE", "{O}TOE"]],
+                                 "bodies": {"talus_{o}": "XYZ", "calcn_{o}": "XYZ", "toes_{o}": "XYZ"}},
+                "torso": {"marker_pairs": [["SACR", "C7"]], "bodies": {"torso": "XYZ"}},
+            }}, "ModelScaler settings: measurements (marker pairs -> bodies and axes; {S}/{O} = R/L of the "
+            "scanned/other side, {s}/{o} = r/l), manual_scales, time_range (null: whole static trial), "
+            "preserve_mass_distribution"),
+        "placer": Opt("mapping", {
+            "time_range": None,
+            "coordinates": {"chopart_angle_{s}": {"weight": 1.0, "value": 0.0},
+                            "lisfranc_angle_{s}": {"weight": 1.0, "value": 0.0}},
+            "solver": "opensim"}, "MarkerPlacer settings: marker weights, coordinate tasks (Chopart and Lisfranc "
+            "at 0 with a slight weight, thesis 2.5.1), solver"),
+    },
+    "ik": {
+        "_help": "`footms ik`: inverse kinematics of each walking trial (thesis 2.5.3); the keys of `ik:`",
+        "markers": Opt("mapping", {}, "marker weights {name: weight} ({}: every trial marker in the model, weight 1)"),
+        "coordinates": Opt("mapping", {}, "coordinate tasks {name: weight | {weight, value}}"),
+        "time_range": Opt("range", None, "[start, end] s (null: whole trial)", nullable=True),
+        "accuracy": Opt("float", 1e-5, "OpenSim's IK accuracy (read; footms converges further)", minimum=0.0),
+        "on_missing_marker": Opt("choice", "warn", "trial markers absent from the model", choices=["warn", "error"]),
+        "gap_fill": Opt("mapping", {"max_frames": 0, "method": "cubic"}, "fill marker gaps up to max_frames "
+                        "(0: none, as OpenSim); method cubic or linear"),
+    },
+    "id": {
+        "_help": "`footms id`: inverse dynamics of each walking trial (thesis 2.5.3, Appendix D)",
+        "lowpass_cutoff_frequency_for_coordinates": Opt("float", 6.0, "coordinate low-pass, Hz (negative: none)"),
+        "grf_cutoff_hz": Opt("float", 6.0, "GRF low-pass (2nd-order Butterworth), Hz (thesis 2.4)", minimum=0.0),
+        "grf_filter_order": Opt("int", 2, "GRF Butterworth order", minimum=1, maximum=8),
+        "time_range": Opt("range", None, "[start, end] s (null: whole trial)", nullable=True),
+    },
+    "so": {
+        "_help": "static optimization (thesis 2.5.3): sum of squared activations, Chopart/Lisfranc/MTP locked",
+        "activation_exponent": Opt("float", 2.0, "exponent of the activations in the cost", minimum=1.0),
+        "locked_coordinates": Opt("list", ["*chopart*", "*lisfranc*", "mtp_*"], "coordinates locked during SO "
+                                  "(fnmatch patterns; no ligaments or intrinsic muscles in the model)", item="str"),
+        "reserve_optimal_force": Opt("float", 1.0, "optimal force of the reserve actuator on every free coordinate, "
+                                     "N m", minimum=0.0),
+        "residual_optimal_force": Opt("float", 100.0, "optimal force of the pelvis residual actuators, N or N m",
+                                      minimum=0.0),
+        "solver": Opt("choice", "osqp", "ipopt (any exponent) or a QP solver (exponent 2; the same optimum)",
+                      choices=["ipopt", "osqp", "qpoases", "highs", "proxqp", "qrqp", "daqp"]),
+        "lowpass_cutoff_frequency_for_coordinates": Opt("float", 6.0, "coordinate low-pass, Hz (negative: none)"),
+        "png": Opt("bool", True, "write the lower-leg activation figure of each trial"),
+    },
+    "gait": {
+        "_help": "strides and averaging (thesis 2.5.3)",
+        "trials": Opt("int", 3, "walking trials per subject averaged", minimum=1, maximum=100),
+        "events": Opt("choice", "zeni", "initial contact: Zeni et al. 2008 (heel/toe vs sacrum) or force plate",
+                      choices=["zeni", "force_plate"]),
+        "force_threshold": Opt("float", 20.0, "force-plate contact threshold, N", minimum=0.0),
+        "normalise_points": Opt("int", 101, "samples per stride (0-100 %)", minimum=2, maximum=10001),
+        "heel_marker": Opt("str", "HEE", "heel marker for Zeni events (R/L prefix added)"),
+        "toe_marker": Opt("str", "MT2", "toe marker for Zeni events (R/L prefix added)"),
+        "sacrum_markers": Opt("list", ["SACR"], "sacrum marker(s), averaged (e.g. [RPSI, LPSI])", item="str"),
+    },
+}
+
+STUDY_SCHEMA: dict[str, Any] = {
+    "name": Opt("str", None, "study name (output folder derivatives/footms/<name>/)"),
+    "description": Opt("str", "", "free text"),
+    "subjects_dir": Opt("str", ".", "folder of the subject folders, relative to this file"),
+    "generate": Opt("choice", None, "make the cohort first when subjects_dir is missing: `demo` "
+                    "(footms demo)", choices=["demo"], nullable=True),
+    "config": Opt("file", None, "pipeline config, relative to this file (null: the defaults)", nullable=True),
+    "subjects": Opt("list", None, "subject ids or {id, group, trials, overrides}; null: every sub-* folder",
+                    nullable=True, item="any"),
+    "groups": {
+        "_help": "the comparison",
+        "reference": Opt("str", "control", "reference group (as in subject.yaml `group`)"),
+        "compare": Opt("list", None, "groups compared with the reference (null: every other group)",
+                       nullable=True, item="str"),
+    },
+    "trials": Opt("mapping", {}, "trial names per kind, e.g. {walking: [walk1.trc, walk2.trc, walk3.trc]} "
+                  "(default: subject.yaml `trials`)"),
+    "stages": Opt("list", None, "stages to run (null: the pipeline config's)", nullable=True, item="choice",
+                  choices=STAGE_ORDER),
+    "until": Opt("choice", None, "last stage to run", choices=STAGE_ORDER, nullable=True),
+    "overrides": Opt("mapping", {}, "pipeline config values for every subject of the study"),
+    "statistics": {
+        "_help": "group comparison (thesis 2.5.2)",
+        "test": Opt("choice", "mann-whitney-u", "non-parametric test", choices=["mann-whitney-u"]),
+        "alternative": Opt("choice", "two-sided", "alternative hypothesis",
+                           choices=["two-sided", "less", "greater"]),
+        "alpha": Opt("float", 0.05, "significance level", minimum=0.0, maximum=1.0),
+        "method": Opt("choice", "exact", "p-value: exact (small samples) or asymptotic",
+                      choices=["exact", "asymptotic", "auto"]),
+    },
+    "report": {
+        "_help": "the HTML report",
+        "out": Opt("str", None, "report file (null: <subjects_dir>/derivatives/footms/<name>/report.html)",
+                   nullable=True),
+        "figures": Opt("bool", True, "embed the figures"),
+        "title": Opt("str", None, "report title (null: the study name)", nullable=True),
+    },
+}
+
+
+# ----------------------------------------------------------------- helpers
+def _is_section(v) -> bool:
+    return isinstance(v, dict)
+
+
+def defaults(schema: Mapping[str, Any] = PIPELINE_SCHEMA) -> dict:
+    """The defaults of a schema as a plain nested dict."""
+    out = {}
+    for k, v in schema.items():
+        if k == "_help":
+            continue
+        out[k] = defaults(v) if _is_section(v) else copy.deepcopy(v.default)
+    return out
+
+
+def deep_merge(base: Mapping, over: Mapping) -> dict:
+    """``base`` updated by ``over``, recursively for mappings (``over`` wins; lists replace)."""
+    out = copy.deepcopy(dict(base))
+    for k, v in (over or {}).items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def canonical_hash(obj) -> str:
+    """sha256 of a JSON-canonical form (sorted keys) of plain data."""
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _suggest(key: str, known: Iterable[str]) -> str:
+    close = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.5)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _type_name(v) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "a list",
+            dict: "a mapping", type(None): "null"}.get(type(v), type(v).__name__)
+
+
+def _check_value(opt: Opt, value, where: str, base: Optional[Path], problems: list[str]) -> None:
+    if value is None:
+        if not opt.nullable and opt.default is not None:
+            problems.append(f"{where}: null is not allowed; give {opt.kind} ({opt.help})")
+        return
+    k = opt.kind
+    if k == "any":
+        return
+    if k == "bool":
+        if not isinstance(value, bool):
+            problems.append(f"{where}: expected true or false, got {_type_name(value)} {value!r}")
+        return
+    if k in ("float", "int"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (k == "int" and isinstance(value, float)
+                                                                             and not value.is_integer()):
+            want = "an integer" if k == "int" else "a number"
+            problems.append(f"{where}: expected {want}, got {_type_name(value)} {value!r}")
+            return
+        if opt.minimum is not None and value < opt.minimum:
+            problems.append(f"{where}: {value!r} is below the minimum {opt.minimum:g}")
+        if opt.maximum is not None and value > opt.maximum:
+            problems.append(f"{where}: {value!r} is above the maximum {opt.maximum:g}")
+        return
+    if k == "str":
+        if not isinstance(value, str):
+            problems.append(f"{where}: expected a string, got {_type_name(value)} {value!r}")
+        return
+    if k == "choice":
+        if value not in (opt.choices or ()):
+            problems.append(f"{where}: {value!r} is not one of {', '.join(map(str, opt.choices or ()))}"
+                            + _suggest(str(value), map(str, opt.choices or ())))
+        return
+    if k == "range":
+        ok = (isinstance(value, (list, tuple)) and len(value) == 2
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value))
+        if not ok:
+            problems.append(f"{where}: expected [start, end] (two numbers), got {value!r}")
+        elif value[1] < value[0]:
+            problems.append(f"{where}: end {value[1]!r} is before start {value[0]!r}")
+        return
+    if k == "mapping":
+        if not isinstance(value, Mapping):
+            problems.append(f"{where}: expected a mapping (key: value), got {_type_name(value)} {value!r}")
+        return
+    if k == "file":
+        if not isinstance(value, str):
+            problems.append(f"{where}: expected a file name, got {_type_name(value)} {value!r}")
+            return
+        p = Path(value).expanduser()
+        if base is not None and not p.is_absolute():
+            p = base / p
+        if not p.is_file():
+            problems.append(f"{where}: file not found: {p}")
+        return
+    if k == "list":
+        if not isinstance(value, (list, tuple)):
+            problems.append(f"{where}: expected a list, got {_type_name(value)} {value!r}")
+            return
+        sub = Opt(opt.item or "any", None, opt.help, choices=opt.choices)
+        for i, x in enumerate(value):
+            _check_value(sub, x, f"{where}[{i}]", base, problems)
+        return
+    raise AssertionError(f"unknown option kind {k!r}")  # pragma: no cover
+
+
+def _validate(schema: Mapping[str, Any], data, prefix: str, base: Optional[Path], problems: list[str]) -> None:
+    if not isinstance(data, Mapping):
+        problems.append(f"{prefix or 'top level'}: expected a mapping, got {_type_name(data)} {data!r}")
+        return
+    known = [k for k in schema if k != "_help"]
+    for key, value in data.items():
+        where = f"{prefix}.{key}" if prefix else str(key)
+        if key not in schema or key == "_help":
+            problems.append(f"{where}: unknown key{_suggest(str(key), known)}; known keys"
+                            f"{' of ' + prefix if prefix else ''}: {', '.join(known)}")
+            continue
+        spec = schema[key]
+        if _is_section(spec):
+            if value is None:
+                continue
+            _validate(spec, value, where, base, problems)
+        else:
+            _check_value(spec, value, where, base, problems)
+
+
+def validate(data, schema: Mapping[str, Any] = PIPELINE_SCHEMA, source: str = "config",
+             base: Optional[Path] = None) -> None:
+    """Raise :class:`FootmsConfigError` listing every problem of ``data`` against ``schema``."""
+    problems: list[str] = []
+    _validate(schema, data if data is not None else {}, "", base, problems)
+    if problems:
+        raise FootmsConfigError(f"{source}: {len(problems)} problem(s):\n  - " + "\n  - ".join(problems))
+
+
+def _read_yaml(path: Path, what: str) -> dict:
+    if not path.is_file():
+        raise FootmsConfigError(f"{path}: {what} not found. Fix: check the path.")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise FootmsConfigError(f"{path}: not valid YAML ({exc})") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise FootmsConfigError(f"{path}: expected a mapping of keys, got {_type_name(data)}")
+    return data
+
+
+# ----------------------------------------------------------------- pipeline config
+@dataclass
+class PipelineConfig:
+    """A validated, merged pipeline config (defaults < file < overrides)."""
+
+    data: dict
+    source: Optional[Path] = None
+    layers: list[str] = field(default_factory=list)
+
+    def section(self, name: str) -> dict:
+        key = STAGE_SECTIONS.get(name, name)
+        return copy.deepcopy(self.data.get(key, {}))
+
+    def section_hash(self, name: str) -> str:
+        return canonical_hash(self.section(name))
+
+    @property
+    def stages(self) -> list[str]:
+        return list(self.data.get("stages") or STAGE_ORDER)
+
+    def with_overrides(self, overrides: Optional[Mapping], source: str = "overrides") -> "PipelineConfig":
+        if not overrides:
+            return self
+        validate(overrides, PIPELINE_SCHEMA, source, None)
+        return PipelineConfig(deep_merge(self.data, overrides), self.source, self.layers + [source])
+
+
+def load_config(path=None, overrides: Optional[Mapping] = None, overrides_source: str = "overrides") -> PipelineConfig:
+    """The pipeline config of ``path`` (None: the defaults) with ``overrides`` applied, validated."""
+    data = defaults(PIPELINE_SCHEMA)
+    layers = ["defaults"]
+    src = None
+    if path is not None:
+        src = Path(path)
+        user = _read_yaml(src, "pipeline config")
+        validate(user, PIPELINE_SCHEMA, str(src), src.parent)
+        data = deep_merge(data, user)
+        layers.append(str(src))
+    cfg = PipelineConfig(data, src, layers)
+    return cfg.with_overrides(overrides, overrides_source)
+
+
+def _comment_lines(text: str, indent: str, width: int = 100) -> list[str]:
+    import textwrap
+
+    return [f"{indent}# {line}" for line in textwrap.wrap(text, width - len(indent) - 2, break_on_hyphens=False)]
+
+
+def _dump_value(v) -> str:
+    text = yaml.safe_dump(v, default_flow_style=True, width=10_000, sort_keys=False).strip()
+    if text.endswith("\n..."):
+        text = text[:-4].strip()
+    if text == "...":
+        text = "null"
+    return text.replace("\n", " ")
+
+
+def default_config_text(schema: Mapping[str, Any] = PIPELINE_SCHEMA) -> str:
+    """The commented ``configs/default.yaml``: every option with its default and its meaning."""
+    lines = [
+        "# footms pipeline configuration: every option of every stage, with the thesis values",
+        "# (van den Heuvel 2023) as defaults. Generated by footms.study.config.default_config_text();",
+        "# a config file may give any subset of these keys (the rest keep these values).",
+        "# Units: SI unless the key says otherwise (_deg, _mm, _hz).",
+        "",
+    ]
+
+    def emit(sch: Mapping[str, Any], indent: str) -> None:
+        for key, spec in sch.items():
+            if key == "_help":
+                continue
+            if _is_section(spec):
+                lines.append("")
+                lines.extend(_comment_lines(spec.get("_help", ""), indent))
+                lines.append(f"{indent}{key}:")
+                emit(spec, indent + "  ")
+                continue
+            if spec.kind == "mapping" and isinstance(spec.default, dict) and spec.default:
+                lines.extend(_comment_lines(spec.help, indent))
+                block = yaml.safe_dump({key: spec.default}, default_flow_style=None, sort_keys=False, width=100)
+                for ln in block.rstrip().splitlines():
+                    lines.append(indent + ln)
+                continue
+            extra = ""
+            if spec.kind == "choice":
+                extra = f" [{' | '.join(map(str, spec.choices or ()))}]"
+            lines.append(f"{indent}{key}: {_dump_value(spec.default)}  # {spec.help}{extra}")
+
+    emit(schema, "")
+    return "\n".join(lines) + "\n"
+
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "default.yaml"
+
+
+# ----------------------------------------------------------------- study config
+@dataclass
+class StudySubject:
+    id: str
+    folder: Path
+    group: Optional[str] = None
+    trials: dict = field(default_factory=dict)
+    overrides: dict = field(default_factory=dict)
+
+
+@dataclass
+class Study:
+    """A validated study config with its subjects resolved."""
+
+    name: str
+    path: Path
+    data: dict
+    subjects_dir: Path
+    config_path: Optional[Path]
+    subjects: list[StudySubject]
+
+    @property
+    def derivatives(self) -> Path:
+        return self.subjects_dir / "derivatives" / "footms"
+
+    @property
+    def out_dir(self) -> Path:
+        return self.derivatives / self.name
+
+    def pipeline_config(self, subject: Optional[StudySubject] = None) -> PipelineConfig:
+        cfg = load_config(self.config_path)
+        over = dict(self.data.get("overrides") or {})
+        if self.data.get("stages"):
+            over["stages"] = list(self.data["stages"])
+        cfg = cfg.with_overrides(over, f"{self.path}: overrides")
+        if subject is not None and subject.overrides:
+            cfg = cfg.with_overrides(subject.overrides, f"{self.path}: subjects.{subject.id}.overrides")
+        return cfg
+
+    def section(self, name: str) -> dict:
+        return copy.deepcopy(self.data.get(name) or {})
+
+
+_SUBJECT_KEYS = ("id", "group", "trials", "overrides", "folder")
+
+
+def load_study(path, *, generate: bool = True) -> Study:
+    """Read and validate a study config; subjects resolved (all problems listed at once).
+
+    With ``generate`` and ``generate: demo`` in the file, a missing
+    ``subjects_dir`` is filled with the demo cohort first.
+    """
+    path = Path(path)
+    raw = _read_yaml(path, "study config")
+    validate(raw, STUDY_SCHEMA, str(path), path.parent)
+    data = deep_merge(defaults(STUDY_SCHEMA), raw)
+    name = data.get("name") or path.stem
+    sdir = Path(str(data.get("subjects_dir") or ".")).expanduser()
+    if not sdir.is_absolute():
+        sdir = (path.parent / sdir).resolve()
+    if data.get("generate") == "demo" and generate and not any(sdir.glob("sub-*/subject.yaml")):
+        from .demo import make_demo_cohort
+
+        make_demo_cohort(sdir, study_config=False)
+    if not sdir.is_dir():
+        raise FootmsConfigError(f"{path}: subjects_dir: folder not found: {sdir}. Fix: correct subjects_dir "
+                                "(relative to the study file)" + ("" if data.get("generate") else
+                                                                  " or add `generate: demo`"))
+    problems = []
+    if data.get("overrides"):
+        try:
+            validate(data["overrides"], PIPELINE_SCHEMA, f"{path}: overrides")
+        except FootmsConfigError as exc:
+            problems.append(str(exc))
+    subjects: list[StudySubject] = []
+    entries = data.get("subjects")
+    if entries is None:
+        entries = sorted(p.parent.name for p in sdir.glob("sub-*/subject.yaml"))
+        if not entries:
+            problems.append(f"subjects: none given and no sub-*/subject.yaml in {sdir}")
+    seen = set()
+    for i, e in enumerate(entries):
+        where = f"subjects[{i}]"
+        if isinstance(e, str):
+            e = {"id": e}
+        if not isinstance(e, Mapping) or "id" not in e:
+            problems.append(f"{where}: expected a subject id or a mapping with `id`, got {e!r}")
+            continue
+        unknown = [k for k in e if k not in _SUBJECT_KEYS]
+        for k in unknown:
+            problems.append(f"{where}.{k}: unknown key{_suggest(k, _SUBJECT_KEYS)}; known keys: "
+                            f"{', '.join(_SUBJECT_KEYS)}")
+        sid = str(e["id"])
+        if sid in seen:
+            problems.append(f"{where}: subject {sid} listed twice")
+        seen.add(sid)
+        folder = Path(str(e.get("folder", sid)))
+        folder = folder if folder.is_absolute() else sdir / folder
+        if not (folder / "subject.yaml").is_file():
+            problems.append(f"{where}: subject folder {folder} has no subject.yaml")
+        over = e.get("overrides") or {}
+        if over:
+            try:
+                validate(over, PIPELINE_SCHEMA, f"{where}.overrides")
+            except FootmsConfigError as exc:
+                problems.append(str(exc))
+        subjects.append(StudySubject(sid, folder, e.get("group"), dict(e.get("trials") or {}), dict(over)))
+    if problems:
+        raise FootmsConfigError(f"{path}: {len(problems)} problem(s):\n  - " + "\n  - ".join(problems))
+    cfg = data.get("config")
+    cfg_path = None
+    if cfg:
+        cfg_path = Path(cfg).expanduser()
+        cfg_path = cfg_path if cfg_path.is_absolute() else (path.parent / cfg_path).resolve()
+    return Study(str(name), path.resolve(), data, sdir, cfg_path, subjects)

@@ -1,0 +1,147 @@
+"""Provenance of a stage run: what went in (files, settings, upstream runs) and with what software.
+
+Each stage folder ``derivatives/footms/<id>/<stage>/`` holds a
+``provenance.json`` written last (inside the temporary folder, before the
+rename that publishes the outputs)::
+
+    {
+      "stage": "build-foot", "subject": "sub-01", "key": "<sha256>",
+      "implementation": "footms.foot.build.build_subject_foot",
+      "config": {...the stage's config sections...},
+      "inputs": {"<path>": "<sha256>", ...},
+      "upstream": {"<stage>": "<key>", ...},
+      "outputs": {"<relative path>": "<sha256>", ...},
+      "environment": {"footms": "0.1.0", "python": "3.12.3", "numpy": "...", ...},
+      "started": "2024-01-01T12:00:00+00:00", "seconds": 1.23
+    }
+
+``key`` is the sha256 of everything that decides the outputs (the stage,
+its implementation, its config sections, the input file hashes, the upstream
+keys and the footms version); the runner skips a stage whose recorded key
+equals the new one and whose recorded outputs are all there unchanged.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Iterable, Mapping, Optional
+
+from ..io.atomic import atomic_write_text
+from .config import canonical_hash
+
+__all__ = [
+    "PROVENANCE_FILE",
+    "DEPENDENCIES",
+    "file_hash",
+    "files_hash",
+    "environment",
+    "stage_key",
+    "output_hashes",
+    "write_provenance",
+    "read_provenance",
+    "outputs_intact",
+]
+
+PROVENANCE_FILE = "provenance.json"
+#: distributions whose versions are recorded
+DEPENDENCIES = ("numpy", "scipy", "casadi", "trimesh", "pandas", "matplotlib", "PyYAML", "click", "ezc3d")
+
+_HASH_CACHE: dict[tuple[str, int, int], str] = {}
+
+
+def file_hash(path) -> str:
+    """sha256 of a file's bytes (cached per path, size and mtime within the process)."""
+    p = Path(path)
+    st = p.stat()
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    h = _HASH_CACHE.get(key)
+    if h is None:
+        d = hashlib.sha256()
+        with open(p, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                d.update(chunk)
+        h = d.hexdigest()
+        _HASH_CACHE[key] = h
+    return h
+
+
+def files_hash(paths: Iterable) -> dict[str, str]:
+    """{path: sha256} of existing files, sorted by path."""
+    return {str(p): file_hash(p) for p in sorted({str(Path(x)) for x in paths})}
+
+
+def environment() -> dict[str, str]:
+    """footms, Python, platform and dependency versions."""
+    from .. import __version__
+
+    env = {"footms": __version__, "python": platform.python_version(), "platform": platform.platform(),
+           "executable": sys.executable}
+    for dist in DEPENDENCIES:
+        try:
+            env[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            env[dist] = "not installed"
+    return env
+
+
+def stage_key(stage: str, implementation: str, config: Mapping, inputs: Mapping[str, str],
+              upstream: Mapping[str, str], footms_version: str, root: Optional[Path] = None) -> str:
+    """The content key of a stage run (see module doc).
+
+    Input paths are made relative to ``root`` (the cohort folder) when they lie
+    under it, so a cohort moved elsewhere keeps its keys.
+    """
+    def rel(p: str) -> str:
+        if root is None:
+            return p
+        try:
+            return os.path.relpath(p, root) if Path(p).resolve().is_relative_to(Path(root).resolve()) else p
+        except ValueError:
+            return p
+
+    return canonical_hash({
+        "stage": stage, "implementation": implementation, "config": config,
+        "inputs": {rel(k): v for k, v in inputs.items()}, "upstream": dict(upstream),
+        "footms": footms_version,
+    })
+
+
+def output_hashes(folder) -> dict[str, str]:
+    """{relative path: sha256} of every file under ``folder`` except the provenance record."""
+    folder = Path(folder)
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and p.name != PROVENANCE_FILE:
+            out[p.relative_to(folder).as_posix()] = file_hash(p)
+    return out
+
+
+def write_provenance(folder, record: Mapping) -> Path:
+    path = Path(folder) / PROVENANCE_FILE
+    atomic_write_text(path, json.dumps(record, indent=2, sort_keys=False, default=str) + "\n")
+    return path
+
+
+def read_provenance(folder) -> Optional[dict]:
+    path = Path(folder) / PROVENANCE_FILE
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def outputs_intact(folder, record: Mapping) -> bool:
+    """Every output the record lists is there with the recorded hash."""
+    folder = Path(folder)
+    for rel, h in (record.get("outputs") or {}).items():
+        p = folder / rel
+        if not p.is_file() or file_hash(p) != h:
+            return False
+    return True

@@ -1,0 +1,1011 @@
+"""Staged per-subject runs: each stage once, again only when its inputs or settings change.
+
+:func:`run_subject` runs the pipeline stages in order (:data:`STAGES`:
+build-foot, attach, torsion, axes, moment-arms, scale, ik, id, so; those
+whose implementation is installed), each as a library call, writing
+``<cohort>/derivatives/footms/<id>/<stage folder>/`` with a
+``provenance.json`` (:mod:`footms.study.provenance`).
+
+Skipping: a stage's key hashes its implementation, its config sections, the
+content of its input files and the keys of the stages it uses (its
+``upstream``). When the recorded key equals the new one and every recorded
+output is there unchanged, the stage is not run and nothing is written.
+Change one setting of one stage and that stage reruns, then every stage that
+uses it (their upstream key changed), and nothing before it.
+
+Stages and what they call (each a library function; upstream in brackets):
+
+=============  =======================================================  ====================
+build-foot     footms.foot.build.build_subject_foot + write_foot_outputs  -
+attach         footms.leg.attach.attach_foot + write_attach_outputs       build-foot
+torsion        footms.leg.torsion.torsion_subject                         attach
+axes           footms.analyses.structural.foot_joint_axes (the model);    torsion | attach |
+               without attach: the axes of foot.yaml                      build-foot
+moment-arms    footms.analyses.structural.normalized_moment_arms          torsion | attach
+scale          footms.leg.scale.scale_subject (static trial, markers.xml)  torsion | attach
+ik             footms.analyses.ik.run_ik per walking trial                scale
+id             footms.analyses.inverse_dynamics.inverse_dynamics          scale, ik
+so             footms.analyses.static_optimization.static_optimization    scale, ik
+=============  =======================================================  ====================
+
+"a | b": the first of them that is part of the run. ik, id and so also write
+``<stage>_stride_mean.csv``: the first full stride of each trial (Zeni heel
+strikes of the scanned side), time-normalized and averaged over the trials
+(``gait.trials`` of them). Stage folders are those the stage commands use
+(``foot``, ``attach``, ``torsion``, ...), so ``footms torsion`` and the runner
+read the same attach output.
+
+Failure: a stage writes into a temporary sibling folder that is renamed over
+the old one only when the stage succeeded (and its provenance is written), so
+a failed stage leaves every earlier output - its own previous one included -
+intact; :class:`StageFailed` names the stage, the subject, the error (a
+:class:`~footms.io.errors.FootmsInputError` names the file and the fix) and
+the stage's inputs. The stages after a failed one are not run.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+import time
+import traceback
+import warnings
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable, Iterable, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from ..io.errors import FootmsInputError
+from .config import STAGE_ORDER, FootmsConfigError, PipelineConfig, load_config
+from .provenance import (environment, files_hash, output_hashes, outputs_intact,
+                         read_provenance, stage_key, write_provenance)
+
+__all__ = [
+    "Stage",
+    "StageImpl",
+    "RunContext",
+    "StageResult",
+    "RunReport",
+    "StageFailed",
+    "STAGES",
+    "STAGE_FOLDERS",
+    "register_stage",
+    "available_stages",
+    "subject_derivatives",
+    "run_subject",
+    "subject_input_files",
+    "run_study",
+    "write_study_makefile",
+]
+
+
+class StageFailed(RuntimeError):
+    """A stage raised; the message says which stage, why, and which inputs it read."""
+
+    def __init__(self, message: str, stage: str, subject: str, cause: BaseException):
+        super().__init__(message)
+        self.stage = stage
+        self.subject = subject
+        self.cause = cause
+
+
+@dataclass
+class StageImpl:
+    """How a stage runs: its implementation name, input files and the function that writes its outputs.
+
+    ``run(ctx, out)`` writes every output into the folder ``out`` and returns
+    a one-line summary (or None). ``applicable(ctx)`` returns a reason when
+    the stage cannot apply to this subject (e.g. no walking trials): it is
+    then skipped, not failed.
+    """
+
+    name: str
+    inputs: Callable[["RunContext"], Iterable[Path]]
+    run: Callable[["RunContext", Path], Optional[str]]
+    applicable: Callable[["RunContext"], Optional[str]] = lambda ctx: None
+
+
+@dataclass
+class Stage:
+    """A pipeline stage: name, output folder, config sections and the stages it uses.
+
+    ``resolve()`` returns the :class:`StageImpl`, or None when the stage's
+    module is not installed in this build.
+    """
+
+    name: str
+    folder: str
+    sections: tuple[str, ...]
+    upstream: tuple[str, ...]
+    resolve: Callable[[], Optional[StageImpl]]
+
+
+@dataclass
+class RunContext:
+    """What a stage sees: the subject, the merged config and where everything goes."""
+
+    subject_dir: Path
+    config: PipelineConfig
+    derivatives: Path  # <cohort>/derivatives/footms/<id>
+    trials: dict = field(default_factory=dict)
+    _subject: object = None
+    chosen: dict = field(default_factory=dict)  # stage -> the upstream stage it uses ("a|b" entries)
+
+    @property
+    def subject(self):
+        if self._subject is None:
+            from ..io.subject import load_subject
+
+            self._subject = load_subject(self.subject_dir)
+        return self._subject
+
+    @property
+    def subject_id(self) -> str:
+        return self.subject.id
+
+    @property
+    def cohort(self) -> Path:
+        return self.subject_dir.resolve().parent
+
+    def stage_dir(self, stage: str) -> Path:
+        """Final folder of a stage (an upstream stage's outputs are read from here)."""
+        return self.derivatives / STAGE_FOLDERS.get(stage, stage)
+
+    def section(self, name: str) -> dict:
+        return self.config.section(name)
+
+    def trial_files(self, kind: str) -> list[Path]:
+        """Files of a trial kind (``static``, ``walking``, ...): the study's list, else subject.yaml's."""
+        val = self.trials.get(kind, self.subject.trials.get(kind))
+        if val is None:
+            return []
+        items = val if isinstance(val, list) else [val]
+        out = []
+        for it in items:
+            if isinstance(it, Mapping):
+                it = it.get("file") or it.get("markers")
+            if it is None:
+                continue
+            p = Path(str(it))
+            out.append(p if p.is_absolute() else self.subject_dir / p)
+        return out
+
+
+@dataclass
+class StageResult:
+    stage: str
+    status: str  # ran | unchanged | failed | not-installed | not-applicable | blocked | excluded
+    seconds: float = 0.0
+    folder: Optional[Path] = None
+    key: Optional[str] = None
+    message: str = ""
+
+
+@dataclass
+class RunReport:
+    subject: str
+    derivatives: Path
+    results: list[StageResult]
+
+    @property
+    def ran(self) -> list[str]:
+        return [r.stage for r in self.results if r.status == "ran"]
+
+    @property
+    def failed(self) -> Optional[StageResult]:
+        return next((r for r in self.results if r.status == "failed"), None)
+
+    def table(self, compact: bool = False) -> str:
+        """One line per stage; ``compact``: stages that did not apply summed up on one line."""
+        lines = [f"{self.subject}: {self.derivatives}"]
+        idle = []
+        for r in self.results:
+            if compact and r.status in ("not-installed", "excluded"):
+                idle.append(r.stage)
+                continue
+            t = f"{r.seconds:6.2f} s" if r.status == "ran" else " " * 8
+            msg = f"  {r.message}" if r.message else ""
+            lines.append(f"  {r.stage:12s} {r.status:15s} {t}{msg}")
+        if idle:
+            lines.append(f"  (not run here: {', '.join(idle)})")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------- helpers
+def subject_input_files(subject) -> list[Path]:
+    """subject.yaml, the landmark file, every mesh file and the phalanx template files."""
+    files = [subject.yaml_path, subject.landmarks_path]
+    for sources in subject.bones.values():
+        files.extend(s.path for s in sources)
+    if subject.phalanx_template is not None and "phalanges" not in subject.bones:
+        files.extend(sorted(p for p in Path(subject.phalanx_template).glob("*") if p.is_file()))
+    return [Path(f) for f in files]
+
+
+def _module_available(name: str) -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+# ----------------------------------------------------------------- build-foot
+def _foot_options(ctx: RunContext):
+    """FootOptions of the subject from the build_foot section (a value in subject.yaml wins)."""
+    cfg = ctx.section("build_foot")
+    sub = ctx.subject
+    over = {
+        "toes_volume_ratio": cfg["toes_volume_ratio"],
+        "toes_length_ratio": cfg["toes_length_ratio"],
+        "max_floor_tilt_deg": cfg["max_floor_tilt_deg"],
+        "min_separation": cfg["min_separation_mm"] * 1e-3,
+    }
+    for key in ("foot_mass_fraction", "inertia"):
+        if key not in sub.raw:
+            over[key] = cfg[key]
+    if "floor" not in (sub.scan_to_model or {}):
+        over["floor"] = cfg["floor"]
+    return sub.foot_options(**over)
+
+
+def _build_foot_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.foot.build"):
+        return None
+
+    def inputs(ctx: RunContext):
+        return subject_input_files(ctx.subject)
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..foot.build import build_subject_foot
+        from ..foot.report import write_foot_outputs
+
+        cfg = ctx.section("build_foot")
+        foot = build_subject_foot(ctx.subject, _foot_options(ctx))
+        res = write_foot_outputs(foot, out, png=cfg["png"], osim=cfg["osim"])
+        notes = "; ".join(str(s) for s in res.get("skipped", []))
+        return f"foot of {ctx.subject_id} ({foot.side})" + (f"; {notes}" if notes else "")
+
+    return StageImpl("footms.foot.build.build_subject_foot", inputs, run)
+
+
+# ----------------------------------------------------------------- attach / torsion
+def _generic_files(ctx: RunContext) -> list[Path]:
+    from ..data import resolve_model
+
+    spec = ctx.section("attach").get("generic_model")
+    try:
+        return [Path(resolve_model(spec))]
+    except Exception as exc:  # noqa: BLE001 - reported as a missing input
+        raise FootmsInputError(f"attach.generic_model {spec!r}: {exc}") from exc
+
+
+def _static_file(ctx: RunContext) -> Optional[Path]:
+    files = ctx.trial_files("static")
+    return files[0] if files else None
+
+
+def _attach_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.leg.attach"):
+        return None
+
+    def inputs(ctx: RunContext):
+        from ..leg.muscle_points import TEMPLATE_FILE
+
+        return subject_input_files(ctx.subject) + _generic_files(ctx) + [Path(TEMPLATE_FILE)]
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..foot.build import build_subject_foot
+        from ..leg import attach as at
+
+        cfg = ctx.section("attach")
+        sub = ctx.subject
+        foot = build_subject_foot(sub, _foot_options(ctx))
+        gen = at.load_generic(cfg["generic_model"])
+        notes: list[str] = []
+        proposals = at._proposed_afm(sub, foot, notes) if cfg["propose_afm"] and cfg["afm_markers"] else None
+        res = at.attach_foot(foot, gen, proposals=proposals, mesh_folders=at.default_mesh_folders(sub, gen),
+                             registration=cfg["registration"], prescale=cfg["prescale_muscles"],
+                             markers=cfg["afm_markers"], source=str(sub.yaml_path),
+                             max_registration_residual=cfg["max_registration_residual_mm"] * 1e-3,
+                             max_bone_distance=cfg["max_bone_distance_mm"] * 1e-3)
+        res.notes = notes + res.notes
+        at.write_attach_outputs(res, out)
+        return f"{len(res.points)} muscle points, {len(res.markers)} AFM markers"
+
+    return StageImpl("footms.leg.attach.attach_foot", inputs, run)
+
+
+def _torsion_names(ctx: RunContext) -> Optional[dict]:
+    cfg = ctx.section("torsion")
+    S = "R" if ctx.subject.side == "right" else "L"
+    names = {}
+    for key, roles in (("knee_markers", ("knee_lateral", "knee_medial")),
+                       ("ankle_markers", ("ankle_lateral", "ankle_medial"))):
+        v = cfg.get(key)
+        if v:
+            if len(v) != 2:
+                raise FootmsInputError(f"torsion.{key}: give two markers (lateral, medial), got {v!r}")
+            names.update({r: S + n for r, n in zip(roles, v)})
+    return names or None
+
+
+def _torsion_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.leg.torsion"):
+        return None
+
+    def inputs(ctx: RunContext):
+        st = _static_file(ctx)
+        return _generic_files(ctx) + ([st] if st is not None else [])
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..leg.torsion import static_torsion, static_trial_of, torsion_subject
+
+        cfg = ctx.section("torsion")
+        names = _torsion_names(ctx)
+        angle = cfg["angle_deg"]
+        if not cfg["apply"]:
+            angle = 0.0
+        elif angle is None and cfg["generic_offset_deg"] is not None:
+            trial = static_trial_of(ctx.subject, _static_file(ctx))
+            if trial is None:
+                raise FootmsInputError(f"{ctx.subject.yaml_path}: no static trial for the tibial torsion. Fix: "
+                                       "add trials: {static: ...} or set torsion.angle_deg")
+            angle = static_torsion(trial, ctx.subject.side, names).angle_deg - cfg["generic_offset_deg"]
+        res = torsion_subject(ctx.subject_dir, static=_static_file(ctx), angle=angle, names=names,
+                              method=cfg["offset_method"], generic=ctx.section("attach")["generic_model"],
+                              out_dir=out)
+        s = res["summary"]
+        return f"applied torsion {s['applied_torsion_deg']:+.2f} deg ({s['applied_how']})"
+
+    return StageImpl("footms.leg.torsion.torsion_subject", inputs, run)
+
+
+# ----------------------------------------------------------------- axes / moment arms
+def _model_path(ctx: RunContext, stage: str) -> Path:
+    name = {"torsion": f"{ctx.subject_id}_torsion.osim", "attach": f"{ctx.subject_id}_attached.osim"}[stage]
+    return ctx.stage_dir(stage) / name
+
+
+def _read_model(path: Path):
+    from ..io.osim import read_osim
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_osim(path)
+
+
+def _axes_impl() -> Optional[StageImpl]:
+    """Axis orientations: of the attached (and twisted) model with footms.analyses.structural when
+    the attach stage ran, else of the built foot (foot.yaml)."""
+    def inputs(ctx: RunContext):
+        up = ctx.chosen.get("axes")
+        if up in ("torsion", "attach"):
+            return [_model_path(ctx, up)]
+        return [ctx.stage_dir("build-foot") / "foot.yaml"]
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from .stats import axis_table_from_foot_yaml, write_table
+
+        cfg = ctx.section("axes")
+        up = ctx.chosen.get("axes")
+        if up in ("torsion", "attach") and _module_available("footms.analyses.structural"):
+            from ..analyses import structural as stc
+
+            model = _read_model(_model_path(ctx, up))
+            table = stc.foot_joint_axes(model, ctx.subject.side)
+            table = table[table["joint"].isin(cfg["joints"])].reset_index(drop=True)
+            table.insert(0, "subject", ctx.subject_id)
+            table.insert(1, "side", ctx.subject.side)
+            write_table(table, out / "axes.csv")
+            if cfg["png"]:
+                stc.plot_axes({ctx.subject_id: table}, out / "axes.png",
+                              title=f"{ctx.subject_id} ({ctx.subject.side}): joint axis orientations, deg")
+            return f"{len(table)} joint axes of the {up} model"
+        table = axis_table_from_foot_yaml(ctx.stage_dir("build-foot") / "foot.yaml", joints=cfg["joints"],
+                                          subject=ctx.subject_id, group=ctx.subject.group)
+        write_table(table, out / "axes.csv")
+        if cfg["png"]:
+            from .figures import plot_axes_planes
+
+            plot_axes_planes(table, out / "axes.png", title=f"{ctx.subject_id}: joint axes")
+        return f"{len(table)} joint axes of the foot"
+
+    return StageImpl("footms.study.runner.axes", inputs, run)
+
+
+def _moment_arms_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.analyses.structural"):
+        return None
+
+    def inputs(ctx: RunContext):
+        st = _static_file(ctx)
+        return [_model_path(ctx, ctx.chosen["moment-arms"])] + ([st] if st is not None else [])
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..analyses import structural as stc
+        from ..foot.segments import side_suffix
+        from ..leg.torsion import static_trial_of
+
+        cfg = ctx.section("moment_arms")
+        sub = ctx.subject
+        model = _read_model(_model_path(ctx, ctx.chosen["moment-arms"]))
+        trial = static_trial_of(sub, _static_file(ctx))
+        L, src = stc.tibia_length(model, sub.side, trial, _torsion_names(ctx))
+        sfx = side_suffix(sub.side)
+        curves, summary = stc.normalized_moment_arms(model, sub.side, L, joints=cfg["joints"],
+                                                     muscles=[m + sfx for m in cfg["muscles"]],
+                                                     points=cfg["points"])
+        summary.insert(0, "subject", ctx.subject_id)
+        from .stats import write_table
+
+        write_table(curves, out / "moment_arms.csv")
+        write_table(summary, out / "moment_arms_summary.csv")
+        if cfg["png"]:
+            for jn in cfg["joints"]:
+                if len(summary) and jn in set(summary["joint"]):
+                    stc.plot_normalized_moment_arms(
+                        curves, summary, jn, out / f"moment_arms_{jn}.png",
+                        title=f"{ctx.subject_id}: normalized moment arms about the {jn} joint (tibia {L * 1e3:.0f} mm)")
+        return f"{len(summary)} moment arms, tibia length {L * 1e3:.1f} mm ({src})"
+
+    return StageImpl("footms.analyses.structural.normalized_moment_arms", inputs, run)
+
+
+# ----------------------------------------------------------------- scale / ik / id
+def _sides(ctx: RunContext) -> dict[str, str]:
+    right = ctx.subject.side == "right"
+    return {"{S}": "R" if right else "L", "{O}": "L" if right else "R", "{s}": "r" if right else "l",
+            "{o}": "l" if right else "r"}
+
+
+def _subst(obj, table: Mapping[str, str]):
+    """Replace the side placeholders ({S}, {O}, {s}, {o}) in every string (keys too) of ``obj``."""
+    if isinstance(obj, str):
+        for k, v in table.items():
+            obj = obj.replace(k, v)
+        return obj
+    if isinstance(obj, Mapping):
+        return {_subst(k, table): _subst(v, table) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_subst(v, table) for v in obj]
+    return obj
+
+
+def _marker_set_file(ctx: RunContext) -> Optional[Path]:
+    name = ctx.section("scale").get("marker_set_file") or ctx.subject.trials.get("marker_set")
+    if not name:
+        return None
+    p = Path(str(name))
+    return p if p.is_absolute() else ctx.subject_dir / p
+
+
+def _scale_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.leg.scale"):
+        return None
+
+    def applicable(ctx: RunContext) -> Optional[str]:
+        return None if _static_file(ctx) is not None else "no static trial (subject.yaml trials.static)"
+
+    def inputs(ctx: RunContext):
+        ms = _marker_set_file(ctx)
+        return [_model_path(ctx, ctx.chosen["scale"]), _static_file(ctx)] + ([ms] if ms else [])
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..leg.scale import read_marker_set, scale_setup_from_mapping, scale_subject, write_scale_outputs
+        from ..leg.torsion import static_trial_of
+
+        cfg = _subst(ctx.section("scale"), _sides(ctx))
+        sub = ctx.subject
+        model = _read_model(_model_path(ctx, ctx.chosen["scale"]))
+        ms = _marker_set_file(ctx)
+        mapping = {"name": sub.id, "mass": cfg.get("mass") or sub.body_mass, "scaler": cfg.get("scaler"),
+                   "placer": cfg.get("placer")}
+        if cfg.get("exclude_bodies") is not None:
+            mapping["exclude_bodies"] = cfg["exclude_bodies"]
+        setup = scale_setup_from_mapping(mapping, base=ctx.subject_dir, where="config: scale")
+        trial = static_trial_of(sub, _static_file(ctx))
+        res = scale_subject(setup, model=model, trial=trial, mass=mapping["mass"],
+                            marker_set=read_marker_set(ms) if ms else None)
+        write_scale_outputs(res, out / f"{sub.id}_scaled.osim")
+        p = res.placement
+        used = [m for m in res.measurements if m.used]
+        return (f"{len(used)} measurement(s), mass {res.mass_after:.2f} kg"
+                + (f"; static pose marker RMS {1e3 * p.rms:.2f} mm" if p is not None else ""))
+
+    return StageImpl("footms.leg.scale.scale_subject", inputs, run, applicable)
+
+
+def _walking(ctx: RunContext) -> list[Path]:
+    return ctx.trial_files("walking")
+
+
+def _ik_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.analyses.ik"):
+        return None
+
+    def applicable(ctx: RunContext) -> Optional[str]:
+        return None if _walking(ctx) else "no walking trials (subject.yaml trials.walking)"
+
+    def inputs(ctx: RunContext):
+        return [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"] + _walking(ctx)
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..analyses.ik import run_ik, write_ik_outputs
+        from ..io.setup_xml import ik_setup_from_mapping
+        from ..io.trials import load_trial
+
+        cfg = _subst(ctx.section("ik"), _sides(ctx))
+        gait = ctx.section("gait")
+        model = _read_model(ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim")
+        ikcfg = {k: cfg[k] for k in ("markers", "coordinates", "accuracy") if cfg.get(k) not in (None, {})}
+        if cfg.get("time_range"):
+            ikcfg["time_range"] = cfg["time_range"]
+        setup = ik_setup_from_mapping(ikcfg, base=ctx.subject_dir, where="config: ik") if ikcfg else None
+        from ..kinematics import KinematicModel
+
+        km = KinematicModel(model)
+        rms, curves = [], []
+        for path in _walking(ctx)[: gait["trials"]]:
+            trial = load_trial(path).markers
+            res = run_ik(model, trial, setup, on_missing_marker=cfg["on_missing_marker"],
+                         gap_fill_frames=int((cfg.get("gap_fill") or {}).get("max_frames", 0)),
+                         gap_fill_method=(cfg.get("gap_fill") or {}).get("method"), kinematic_model=km)
+            res.name = path.stem
+            write_ik_outputs(out, res)
+            rms.append(float(np.mean(res.marker_error_rms)))
+            curve = _stride_curve(ctx, trial, res.time, res.q, gait)
+            if curve is not None:
+                curves.append(curve)
+        _write_stride_mean(out / "ik_stride_mean.csv", curves, ["stride_pct"] + [
+            f"{c}_{'deg' if model.coordinate(c).motion_type == 'rotational' else 'm'}" for c in model.coordinate_names],
+            degrees=[model.coordinate(c).motion_type == "rotational" for c in model.coordinate_names])
+        return f"{len(rms)} trial(s), marker RMS {1e3 * np.mean(rms):.2f} mm, {len(curves)} stride(s)"
+
+    return StageImpl("footms.analyses.ik.run_ik", inputs, run, applicable)
+
+
+def _first_stride(ctx: RunContext, trial, gait, within=None) -> Optional[tuple[float, float]]:
+    """(start, end) s of the first full stride of the scanned side: Zeni et al. (2008) heel strikes
+    from the heel/toe markers against the sacrum (``gait`` section), inside ``within``."""
+    from ..analyses.signal import cut_strides, zeni_events
+
+    S = _sides(ctx)["{S}"]
+    try:
+        heel = trial.marker(S + gait["heel_marker"])
+        toe = trial.marker(S + gait["toe_marker"])
+        sac = np.nanmean(np.stack([trial.marker(m) for m in gait["sacrum_markers"]]), axis=0)
+        ev = zeni_events(trial.time, heel, toe, sac)
+    except (KeyError, ValueError, FootmsInputError):
+        return None
+    lo, hi = within if within is not None else (None, None)
+    strides = cut_strides(ev.heel_strike, lo, hi)
+    return strides[0] if strides else None
+
+
+def _stride_curve(ctx: RunContext, trial, time, values, gait) -> Optional[np.ndarray]:
+    """``values`` at ``time`` over the first full stride, time-normalised to ``gait.normalise_points``
+    (0-100 %); None when no full stride is found."""
+    from ..analyses.signal import time_normalise
+
+    stride = _first_stride(ctx, trial, gait, (float(time[0]), float(time[-1])))
+    if stride is None:
+        return None
+    return time_normalise(time, values, stride[0], stride[1], gait["normalise_points"])
+
+
+def _write_stride_mean(path: Path, curves: list, columns: list[str], degrees=None) -> None:
+    from .stats import write_table
+
+    import pandas as pd
+
+    if not curves:
+        write_table(pd.DataFrame(columns=columns), path)
+        return
+    mean = np.mean(np.stack(curves), axis=0)
+    if degrees is not None:
+        mean = np.where(np.asarray(degrees)[None, :], np.degrees(mean), mean)
+    n = mean.shape[0]
+    data = np.column_stack([np.linspace(0, 100, n), mean])
+    df = pd.DataFrame(data, columns=columns)
+    df.attrs["trials"] = len(curves)
+    write_table(df, path)
+
+
+def _id_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.analyses.inverse_dynamics"):
+        return None
+
+    def grf_files(ctx: RunContext, trc: Path) -> tuple[Optional[Path], Optional[Path]]:
+        xml, mot = trc.with_name(f"{trc.stem}_grf.xml"), trc.with_name(f"{trc.stem}_grf.mot")
+        return (xml if xml.is_file() else None), (mot if mot.is_file() else None)
+
+    def applicable(ctx: RunContext) -> Optional[str]:
+        return None if _walking(ctx) else "no walking trials (subject.yaml trials.walking)"
+
+    def inputs(ctx: RunContext):
+        files = [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"]
+        gait = ctx.section("gait")
+        for trc in _walking(ctx)[: gait["trials"]]:
+            files.append(ctx.stage_dir("ik") / f"{trc.stem}_ik.mot")
+            files.extend(p for p in grf_files(ctx, trc) if p is not None)
+        return files
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..analyses.inverse_dynamics import inverse_dynamics
+        from ..analyses.signal import butter_lowpass
+        from ..io.external_loads import read_external_loads
+        from ..io.storage import Table, read_storage
+        from ..io.trc import read_trc
+
+        cfg = ctx.section("id")
+        gait = ctx.section("gait")
+        model = _read_model(ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim")
+        curves, labels, n = [], None, 0
+        for trc in _walking(ctx)[: gait["trials"]]:
+            xml, mot = grf_files(ctx, trc)
+            loads, data = None, None
+            if xml is not None:
+                loads = read_external_loads(xml, require_datafile=mot is None)
+                tab = read_storage(mot if mot is not None else loads.datafile)
+                fs = 1.0 / float(np.median(np.diff(tab.time)))
+                if cfg["grf_cutoff_hz"] > 0:
+                    d = tab.data.copy()
+                    d[:, 1:] = butter_lowpass(d[:, 1:], fs, cfg["grf_cutoff_hz"], order=cfg["grf_filter_order"])
+                    tab = Table(tab.columns, d, tab.name, tab.in_degrees, dict(tab.header))
+                data = tab
+            tr = cfg.get("time_range") or (None, None)
+            res = inverse_dynamics(model, ctx.stage_dir("ik") / f"{trc.stem}_ik.mot", external_loads=loads,
+                                   loads_data=data, cutoff=cfg["lowpass_cutoff_frequency_for_coordinates"],
+                                   start=tr[0], end=tr[1])
+            res.write(out / f"{trc.stem}_id.sto")
+            labels = res.labels
+            n += 1
+            trial = read_trc(trc)
+            curve = _stride_curve(ctx, trial, res.time, res.forces if hasattr(res, "forces") else
+                                  np.column_stack([res.column(l) for l in res.labels]), gait)
+            if curve is not None:
+                curves.append(curve / ctx.subject.body_mass)
+        if labels is not None:
+            _write_stride_mean(out / "id_stride_mean.csv", curves,
+                               ["stride_pct"] + [f"{l}_per_kg" for l in labels])
+        return f"{n} trial(s), {len(curves)} stride(s)"
+
+    return StageImpl("footms.analyses.inverse_dynamics.inverse_dynamics", inputs, run, applicable)
+
+
+def _so_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.analyses.static_optimization"):
+        return None
+
+    def applicable(ctx: RunContext) -> Optional[str]:
+        return None if _walking(ctx) else "no walking trials (subject.yaml trials.walking)"
+
+    def inputs(ctx: RunContext):
+        files = [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"]
+        for trc in _walking(ctx)[: ctx.section("gait")["trials"]]:
+            files.append(ctx.stage_dir("ik") / f"{trc.stem}_ik.mot")
+            files.extend(p for p in (trc.with_name(f"{trc.stem}_grf.xml"), trc.with_name(f"{trc.stem}_grf.mot"))
+                         if p.is_file())
+        return files
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..analyses.static_optimization import static_optimization
+        from ..io.actuators import reserve_actuators
+        from ..io.trc import read_trc
+
+        cfg = ctx.section("so")
+        gait = ctx.section("gait")
+        model = _read_model(ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim")
+        acts = reserve_actuators({c: (cfg["residual_optimal_force"] if c.startswith("pelvis_") else
+                                      cfg["reserve_optimal_force"]) for c in model.coordinate_names},
+                                 "so reserves")
+        curves, names, infeasible, n = [], None, 0, 0
+        for trc in _walking(ctx)[: gait["trials"]]:
+            xml = trc.with_name(f"{trc.stem}_grf.xml")
+            trial = read_trc(trc)
+            stride = _first_stride(ctx, trial, gait)
+            pad = 0.05  # s beyond the stride, so the time normalisation has both ends
+            t0, t1 = (None, None) if stride is None else (max(stride[0] - pad, float(trial.time[0])),
+                                                           min(stride[1] + pad, float(trial.time[-1])))
+            res = static_optimization(model, ctx.stage_dir("ik") / f"{trc.stem}_ik.mot",
+                                      external_loads=xml if xml.is_file() else None, actuators=acts,
+                                      cutoff=cfg["lowpass_cutoff_frequency_for_coordinates"], start=t0, end=t1,
+                                      exponent=cfg["activation_exponent"], lock=tuple(cfg["locked_coordinates"]),
+                                      solver=cfg["solver"])
+            res.write(out, name=trc.stem, figure=cfg["png"], side=_sides(ctx)["{s}"])
+            names = res.muscle_names
+            infeasible += len(res.infeasible)
+            n += 1
+            curve = _stride_curve(ctx, trial, res.time, res.activations, gait)
+            if curve is not None:
+                curves.append(curve)
+        if names is not None:
+            _write_stride_mean(out / "so_stride_mean.csv", curves, ["stride_pct"] + list(names))
+        return f"{n} trial(s), {len(curves)} stride(s), {infeasible} infeasible frame(s)"
+
+    return StageImpl("footms.analyses.static_optimization.static_optimization", inputs, run, applicable)
+
+
+def _not_yet(module: str) -> Callable[[], Optional[StageImpl]]:
+    """A stage whose adapter is written when its module lands (until then: not installed)."""
+    def resolve() -> Optional[StageImpl]:
+        return None
+    resolve.__doc__ = f"needs {module}"
+    return resolve
+
+
+#: upstream entries: "a|b" = the first of a, b that is part of this run
+STAGES: dict[str, Stage] = {
+    "build-foot": Stage("build-foot", "foot", ("build_foot",), (), _build_foot_impl),
+    "attach": Stage("attach", "attach", ("build_foot", "attach"), ("build-foot",), _attach_impl),
+    "torsion": Stage("torsion", "torsion", ("torsion", "attach"), ("attach",), _torsion_impl),
+    "axes": Stage("axes", "axes", ("axes",), ("torsion|attach|build-foot",), _axes_impl),
+    "moment-arms": Stage("moment-arms", "moment-arms", ("moment_arms", "torsion"), ("torsion|attach",),
+                         _moment_arms_impl),
+    "scale": Stage("scale", "scale", ("scale",), ("torsion|attach",), _scale_impl),
+    "ik": Stage("ik", "ik", ("ik", "gait"), ("scale",), _ik_impl),
+    "id": Stage("id", "id", ("id", "gait"), ("scale", "ik"), _id_impl),
+    "so": Stage("so", "so", ("so", "gait"), ("scale", "ik"), _so_impl),
+}
+STAGE_FOLDERS = {k: v.folder for k, v in STAGES.items()}
+assert tuple(STAGES) == STAGE_ORDER
+
+
+def register_stage(stage: Stage) -> None:
+    """Add or replace a stage (kept in :data:`footms.study.config.STAGE_ORDER` order)."""
+    if stage.name not in STAGE_ORDER:
+        raise ValueError(f"unknown stage '{stage.name}'; stages are {', '.join(STAGE_ORDER)}")
+    STAGES[stage.name] = stage
+    STAGE_FOLDERS[stage.name] = stage.folder
+
+
+def available_stages() -> list[str]:
+    return [n for n, s in STAGES.items() if s.resolve() is not None]
+
+
+def subject_derivatives(subject_dir, config: Optional[PipelineConfig] = None, subject_id: Optional[str] = None) -> Path:
+    """``<cohort>/derivatives/footms/<id>`` (the folder every stage command writes under)."""
+    subject_dir = Path(subject_dir).resolve()
+    if subject_id is None:
+        from ..io.subject import load_subject
+
+        subject_id = load_subject(subject_dir).id
+    return subject_dir.parent / "derivatives" / "footms" / subject_id
+
+
+# ----------------------------------------------------------------- running
+def _publish(tmp: Path, final: Path) -> None:
+    """Move ``tmp`` to ``final`` (replacing it) with two renames."""
+    old = None
+    if final.exists():
+        old = final.with_name(f".{final.name}.old-{os.getpid()}-{time.monotonic_ns()}")
+        os.replace(final, old)
+    os.replace(tmp, final)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _failure_message(stage: str, sid: str, exc: BaseException, inputs: Sequence[Path], final: Path) -> str:
+    kept = "its previous outputs" if final.exists() else "no outputs (none before)"
+    lines = [f"stage {stage} failed for {sid}: {exc}"]
+    if not isinstance(exc, FootmsInputError):
+        tb = traceback.extract_tb(exc.__traceback__)
+        if tb:
+            f = tb[-1]
+            lines.append(f"  (raised at {f.filename}:{f.lineno} in {f.name}: {type(exc).__name__})")
+    if inputs:
+        lines.append("  inputs of this stage (fix the one named above):")
+        lines.extend(f"    {p}" for p in inputs)
+    lines.append(f"  {final}: {kept} kept; earlier stages untouched; later stages not run.")
+    return "\n".join(lines)
+
+
+def run_subject(subject_dir, config: Union[None, str, os.PathLike, PipelineConfig] = None, *,
+                until: Optional[str] = None, stages: Optional[Sequence[str]] = None, force: bool = False,
+                trials: Optional[Mapping] = None, log: Optional[Callable[[str], None]] = None,
+                raise_on_failure: bool = True) -> RunReport:
+    """Run the pipeline on one subject folder (see module doc).
+
+    Parameters
+    ----------
+    subject_dir : path
+        The subject folder (``subject.yaml`` inside).
+    config : path, PipelineConfig or None
+        Pipeline config (None: the defaults).
+    until : str, optional
+        Last stage to run.
+    stages : sequence of str, optional
+        Stages to consider (default: the config's ``stages``).
+    force : bool
+        Run every stage even when unchanged.
+    trials : mapping, optional
+        Trial files per kind overriding subject.yaml's ``trials`` (from a study).
+    raise_on_failure : bool
+        Raise :class:`StageFailed` (default) or return the report with the failure.
+    """
+    subject_dir = Path(subject_dir)
+    cfg = config if isinstance(config, PipelineConfig) else load_config(config)
+    if until is not None and until not in STAGE_ORDER:
+        raise FootmsConfigError(f"--until {until!r}: unknown stage; stages are {', '.join(STAGE_ORDER)}")
+    wanted = list(stages) if stages is not None else cfg.stages
+    bad = [s for s in wanted if s not in STAGE_ORDER]
+    if bad:
+        raise FootmsConfigError(f"unknown stage(s) {', '.join(bad)}; stages are {', '.join(STAGE_ORDER)}")
+    from ..io.subject import load_subject
+    from .. import __version__
+
+    subject = load_subject(subject_dir)
+    deriv = subject_derivatives(subject_dir, cfg, subject.id)
+    ctx = RunContext(subject_dir.resolve(), cfg, deriv, dict(trials or {}), subject)
+    say = log or (lambda s: None)
+    results: list[StageResult] = []
+    keys: dict[str, str] = {}
+    stop_at = STAGE_ORDER.index(until) if until else len(STAGE_ORDER) - 1
+    failed = None
+    env = None
+    for i, name in enumerate(STAGE_ORDER):
+        stage = STAGES[name]
+        final = deriv / stage.folder
+        if i > stop_at or name not in wanted:
+            results.append(StageResult(name, "excluded", folder=final,
+                                       message="after --until" if i > stop_at else "not in stages"))
+            continue
+        if failed is not None:
+            results.append(StageResult(name, "blocked", folder=final, message=f"{failed} failed"))
+            continue
+        impl = stage.resolve()
+        if impl is None:
+            results.append(StageResult(name, "not-installed", folder=final,
+                                       message=(stage.resolve.__doc__ or "not in this build").strip()))
+            continue
+        used, missing_up = [], []
+        for entry in stage.upstream:
+            hit = next((u for u in entry.split("|") if u in keys), None)
+            (used.append(hit) if hit else missing_up.append(entry.replace("|", " or ")))
+        if missing_up:
+            results.append(StageResult(name, "blocked", folder=final,
+                                       message=f"needs {', '.join(missing_up)} (not run)"))
+            continue
+        ctx.chosen[name] = used[0] if used else None
+        reason = impl.applicable(ctx)
+        if reason:
+            results.append(StageResult(name, "not-applicable", folder=final, message=reason))
+            continue
+        try:
+            inputs = [Path(p) for p in impl.inputs(ctx)]
+            absent = [p for p in inputs if not p.is_file()]
+            if absent:
+                raise FootmsInputError("input file(s) not found:\n    " + "\n    ".join(map(str, absent)))
+            in_hashes = files_hash(inputs)
+        except Exception as exc:  # noqa: BLE001 - reported with the stage
+            msg = _failure_message(name, subject.id, exc, [], final)
+            results.append(StageResult(name, "failed", folder=final, message=str(exc).splitlines()[0]))
+            failed = name
+            if raise_on_failure:
+                raise StageFailed(msg, name, subject.id, exc) from exc
+            continue
+        sections = {s: cfg.section(s) for s in stage.sections}
+        upstream = {u: keys[u] for u in used}
+        key = stage_key(name, impl.name, sections, in_hashes, upstream, __version__, ctx.cohort)
+        old = read_provenance(final)
+        if not force and old is not None and old.get("key") == key and outputs_intact(final, old):
+            keys[name] = key
+            results.append(StageResult(name, "unchanged", folder=final, key=key))
+            say(f"{subject.id} {name}: unchanged")
+            continue
+        deriv.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{stage.folder}.tmp-", dir=deriv))
+        os.chmod(tmp, 0o755)
+        started = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        tic = time.perf_counter()
+        say(f"{subject.id} {name}: running")
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                summary = impl.run(ctx, tmp)
+            seconds = time.perf_counter() - tic
+            if env is None:
+                env = environment()
+            record = {
+                "stage": name, "subject": subject.id, "key": key, "implementation": impl.name,
+                "config": sections, "inputs": in_hashes, "upstream": upstream,
+                "outputs": output_hashes(tmp), "environment": env, "started": started,
+                "seconds": round(seconds, 3), "summary": summary or "",
+                "warnings": sorted({str(w.message) for w in caught}),
+                "command": " ".join(sys.argv) if sys.argv else "",
+            }
+            write_provenance(tmp, record)
+            _publish(tmp, final)
+        except Exception as exc:  # noqa: BLE001 - a stage may raise anything; report and stop
+            shutil.rmtree(tmp, ignore_errors=True)
+            msg = _failure_message(name, subject.id, exc, inputs, final)
+            results.append(StageResult(name, "failed", time.perf_counter() - tic, final,
+                                       message=str(exc).splitlines()[0] if str(exc) else type(exc).__name__))
+            failed = name
+            say(msg)
+            if raise_on_failure:
+                raise StageFailed(msg, name, subject.id, exc) from exc
+            continue
+        keys[name] = key
+        results.append(StageResult(name, "ran", seconds, final, key, summary or ""))
+        say(f"{subject.id} {name}: done in {seconds:.2f} s")
+    return RunReport(subject.id, deriv, results)
+
+
+# ----------------------------------------------------------------- studies
+def run_study(study, *, until: Optional[str] = None, force: bool = False,
+              log: Optional[Callable[[str], None]] = None) -> tuple[dict, list[str]]:
+    """Run every subject of a :class:`~footms.study.config.Study` in turn.
+
+    A failing subject does not stop the others. Returns ({id: RunReport},
+    [failure messages]).
+    """
+    reports, failures = {}, []
+    for s in study.subjects:
+        cfg = study.pipeline_config(s)
+        rep = run_subject(s.folder, cfg, until=until or study.data.get("until"), force=force,
+                          trials=s.trials or None, log=log, raise_on_failure=False)
+        reports[s.id] = rep
+        if rep.failed is not None:
+            failures.append(f"{s.id}: stage {rep.failed.stage} failed: {rep.failed.message}")
+    return reports, failures
+
+
+def _mk_path(p) -> str:
+    s = str(Path(p).resolve())
+    if any(c in s for c in " \t#$:"):
+        raise FootmsInputError(f"{s}: make cannot handle a path with spaces, ':', '#' or '$'; move the study")
+    return s
+
+
+def write_study_makefile(study, path: Optional[Path] = None) -> Path:
+    """The per-study makefile fragment: one stamp file per subject, depending on its inputs.
+
+    ``make -f <fragment> cohort`` runs ``footms run <subject> --study <study>``
+    for every subject whose subject.yaml, landmarks, meshes, trials or
+    configs changed since its stamp (in parallel with ``-j``); footms itself
+    then reruns only the stages whose inputs changed.
+    """
+    from ..io.subject import load_subject
+
+    out = Path(path) if path is not None else study.out_dir / "subjects.mk"
+    stamps_dir = study.out_dir / "stamps"
+    configs = [study.path] + ([study.config_path] if study.config_path else [])
+    lines = [
+        f"# generated by `footms study {study.path.name} --makefile`; do not edit (rewritten by `make cohort`)",
+        "FOOTMS ?= footms",
+        "# one subject per job: keep each process single-threaded so `make -j` scales",
+        "export OMP_NUM_THREADS := 1",
+        "export OPENBLAS_NUM_THREADS := 1",
+        "export MKL_NUM_THREADS := 1",
+        f"STUDY := {_mk_path(study.path)}",
+        f"CONFIGS := {' '.join(_mk_path(c) for c in configs)}",
+        "",
+    ]
+    stamps, rules = [], []
+    for s in study.subjects:
+        sub = load_subject(s.folder)
+        deps = [p for p in subject_input_files(sub)]
+        for kind, val in {**sub.trials, **(s.trials or {})}.items():
+            for it in (val if isinstance(val, list) else [val]):
+                if isinstance(it, str):
+                    p = Path(it)
+                    deps.append(p if p.is_absolute() else s.folder / p)
+        deps = [d for d in dict.fromkeys(Path(d).resolve() for d in deps) if d.is_file()]
+        stamp = stamps_dir / f"{s.id}.stamp"
+        stamps.append(_mk_path(stamp))
+        rules.append(f"{_mk_path(stamp)}: {' '.join(_mk_path(d) for d in deps)} $(CONFIGS)\n"
+                     f"\t$(FOOTMS) run {_mk_path(s.folder)} --study $(STUDY) -q\n"
+                     f"\t@mkdir -p $(@D) && touch $@\n")
+    lines.append("STAMPS := " + " \\\n  ".join(stamps))
+    lines += ["", ".PHONY: cohort", "cohort: $(STAMPS)", ""] + rules
+    out.parent.mkdir(parents=True, exist_ok=True)
+    from ..io.atomic import atomic_write_text
+
+    atomic_write_text(out, "\n".join(lines))
+    return out
