@@ -215,7 +215,9 @@ def test_real_foot_attach(real, side):
     for _, r in res.prescale.iterrows():
         g, m = gen.muscles[r["muscle"]], model.muscles[r["muscle"]]
         assert r["ratio"] == pytest.approx(r["length_new_m"] / r["length_generic_m"])
-        assert 0.97 < r["ratio"] < 1.03
+        # the foot hangs from the generic ankle centre by its talocrural JRC (the midpoint of the
+        # malleolar landmarks, ~7 mm from Gait2392's ankle centre on these bones): lengths within 5 %
+        assert 0.95 < r["ratio"] < 1.05
         assert m.optimal_fiber_length / m.tendon_slack_length == pytest.approx(
             g.optimal_fiber_length / g.tendon_slack_length, rel=1e-12)
         assert m.optimal_fiber_length == pytest.approx(g.optimal_fiber_length * r["ratio"], rel=1e-12)

@@ -153,6 +153,33 @@ def test_real_feet_axes_next_to_published_means():
           .to_string(index=False))
 
 
+def _tc_lateral_minus_medial(lm, fa) -> np.ndarray:
+    """tc_lateral - tc_medial in the foot frame (anterior, superior, lateral), m."""
+    d = np.asarray(lm["tc_lateral"], float) - np.asarray(lm["tc_medial"], float)
+    return np.array([d @ fa.anterior, d @ fa.superior, d @ fa.lateral])
+
+
+@pytest.mark.shared
+def test_talocrural_axis_runs_anteromedial_to_posterolateral():
+    """Inman: the talocrural axis runs from anteromedial-superior to posterolateral-inferior (the tip of the
+    fibular malleolus is posterior and distal of the tibial one): on both real feet, for the proposals and
+    the hand-rule landmarks of tests/data, and on the jma-hindfoot tali."""
+    from footms.io.landmarks import read_landmarks
+
+    for side in ("right", "left"):
+        ps = _proposals(side)
+        hand = read_landmarks(Path(__file__).parent / "data" / f"real_foot_{side}_landmarks.yaml")
+        for what, lm in (("proposed", ps.landmarks()), ("hand rule", hand)):
+            a, u, l = _tc_lateral_minus_medial(lm, ps.anatomy)
+            assert l > 0.02, (side, what, l)
+            assert a < -0.002 and u < -0.002, (side, what, a, u)  # lateral end posterior and inferior
+            assert -30.0 < np.degrees(np.arctan2(a, l)) < -3.0, (side, what)
+    for folder in _jma_subjects():
+        ps = _jma_proposals(str(folder))
+        a, u, l = _tc_lateral_minus_medial(ps.landmarks(), ps.anatomy)
+        assert a < 0 and u < 0 and l > 0.02, (folder.name, a, u, l)
+
+
 # ------------------------------------------------------------ robustness
 @pytest.mark.shared
 def test_rigid_motion_moves_proposals_with_the_scan():

@@ -450,24 +450,62 @@ class _Proposer:
         t = self.b["talus"]
         return taper(t.vertices @ nk["axis"], -np.inf, nk["s_neck"] - 3e-3, 2e-3)
 
+    def malleolar_facet(self, side_dir) -> np.ndarray:
+        """Soft vertex weights (0..1) of a malleolar facet of the talar body.
+
+        ``side_dir`` = medial or lateral. Seed: the vertices of the upper 40 % of
+        the talus (just below the trochlear rim) on the body (posterior to the
+        neck) whose normal is within 30 deg of ``side_dir``. The facet is nearly
+        flat, so it is the part of the body within 1.5 mm (tapered) of the plane
+        fitted to the seed (area-weighted principal plane) whose normal is
+        within 25 deg of the plane's: this keeps the rough, inward-curving surface
+        below it (deltoid ligament area, medial tubercle) out.
+        """
+        key = "facet:" + ("medial" if float(np.asarray(side_dir) @ self.M) > 0 else "lateral")
+        if key in self.cache:
+            return self.cache[key]  # type: ignore[return-value]
+        t = self.b["talus"]
+        body = self.talus_body_weights()
+        face = np.clip((t.normals @ side_dir - np.cos(np.radians(30.0))) / 0.1, 0.0, 1.0)
+        seed = body * face * taper(t.fraction(self.U), 0.6, np.inf, 0.05) * t.areas
+        if not seed.sum() > 0:
+            raise FootmsInputError("talus: no malleolar facet (no side-facing surface below the trochlear rim)")
+        p0 = (seed[:, None] * t.vertices).sum(0) / seed.sum()
+        x = t.vertices - p0
+        _, vec = np.linalg.eigh((seed[:, None] * x).T @ x)
+        n = vec[:, 0] if vec[:, 0] @ side_dir > 0 else -vec[:, 0]
+        w = body * taper(x @ n, -1.5e-3, 1.5e-3, 1.0e-3) \
+            * np.clip((t.normals @ n - np.cos(np.radians(25.0))) / 0.1, 0.0, 1.0)
+        self.cache[key] = w
+        return w
+
     def do_talocrural(self) -> None:
         self.need("talus")
-        w = self.talus_body_weights()
         t = self.b["talus"]
-        nk = self.talus_neck()
-        s = t.vertices @ nk["axis"]
-        lo = float(s.min())
-        # the tibial malleolus covers the anterior part of the medial talar body; its tip lies there,
-        # not at the posterior process: search the anterior 65 % of the body
-        front = taper(s, lo + 0.35 * (nk["s_neck"] - lo), np.inf, 2e-3)
-        p_med = soft_extreme(t, self.M, w * front, band=2e-3)
-        p_lat = soft_extreme(t, self.L, w, band=2e-3)
+        body = self.talus_body_weights()
+        # medial: the comma-shaped medial malleolar facet is deepest anteriorly, where the tip of the
+        # tibial malleolus (its anterior colliculus) lies: the anteroinferior border of the facet in
+        # the anterior 60 % of the body (along the foot's anterior direction)
+        a = t.vertices @ self.A
+        ab = a[body > 0.5]
+        front = taper(a, float(ab.min()) + 0.4 * float(np.ptp(ab)), np.inf, 2e-3)
+        wm = np.clip((self.malleolar_facet(self.M) - 0.3) / 0.4, 0.0, 1.0) * front
+        if not np.any(wm > 0):
+            raise FootmsInputError("talus: the medial malleolar facet was not found in the anterior body")
+        p_med = soft_extreme(t, unit(-self.U + 0.5 * self.A), wm, band=2e-3)
+        # lateral: the inferior apex of the triangular lateral (fibular) facet, the lateral process;
+        # the tip of the fibular malleolus sits at/just above it, posterior of the tibial malleolus
+        wl = body * np.clip((t.normals @ self.L - 0.2) / 0.2, 0.0, 1.0)
+        p_lat = soft_extreme(t, unit(self.L - self.U), wl, band=2e-3)
         self.add("tc_medial", p_med, "talus",
-                 "most medial point of the anterior 65 % of the talar body (between the posterior process and "
-                 "the neck): the talus just below the tip of the tibial malleolus", 0.55)
+                 "medial malleolar facet of the talus (flat medial face of the body below the trochlear rim: "
+                 "within 1.5 mm of the plane fitted to its upper part): its extreme point in the inferior and "
+                 "half-anterior direction within the anterior 60 % of the body, the deep anterior end of the "
+                 "comma just below the tip of the tibial malleolus", 0.6)
         self.add("tc_lateral", p_lat, "talus",
-                 "most lateral point of the talar body (the lateral process), below the anterior curve of the "
-                 "fibular malleolus", 0.6)
+                 "inferior apex of the lateral (fibular) facet of the talar body: its extreme point in the "
+                 "lateral-inferior direction, the lateral process, just below the tip of the fibular malleolus",
+                 0.65)
 
     def do_neck(self) -> None:
         self.need("talus")

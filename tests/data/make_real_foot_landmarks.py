@@ -32,11 +32,12 @@ HERE = Path(__file__).resolve().parent
 GEOMETRY = HERE.parents[1].parent / "shared" / "data" / "opensim-models" / "Geometry"
 
 RULES = {
-    "tc_medial": "talar body (posterior 60 % of the talus) within 40-55 % of the talus height: of the points "
-                 "within 1 mm of the most medial one (the flat medial face), the one nearest their centroid; "
-                 "the medial face just below the tibial malleolus tip",
-    "tc_lateral": "most lateral point of the talar body within 10-35 % of the talus height: the lateral "
-                  "process, below the fibular malleolus tip",
+    "tc_medial": "medial malleolar facet: talar body (posterior 60 % of the talus along x) above 30 % of the "
+                 "talus height, normal within 30 deg of medial; of its points in the anterior half of the body "
+                 "(30-60 % of the talus length) the one farthest inferior + half anterior: the deep anterior end "
+                 "of the comma-shaped facet, just below the tip of the tibial malleolus",
+    "tc_lateral": "inferior apex of the lateral (fibular) facet: talar body point farthest lateral + inferior (the "
+                  "lateral process), just below the tip of the fibular malleolus",
     "talar_neck_superior": "talus cut in 1 mm-thick slabs along x over 45-85 % of its length; in the "
                            "narrowest slab (medio-lateral width) the highest point within 2 mm of the "
                            "slab's mid-width",
@@ -89,10 +90,6 @@ def pick(meshes: dict[str, trimesh.Trimesh], side: str) -> dict[str, np.ndarray]
     def ext(v, d):
         return v[np.argmax(v @ d)]
 
-    def centred_extreme(v, d, tol):
-        near = v[v @ d >= (v @ d).max() - tol]
-        return near[np.argmin(np.linalg.norm(near - near.mean(axis=0), axis=1))]
-
     def frac(v, axis, lo, hi):
         s = v @ axis
         a, b = s.min(), s.max()
@@ -107,16 +104,14 @@ def pick(meshes: dict[str, trimesh.Trimesh], side: str) -> dict[str, np.ndarray]
 
     p: dict[str, np.ndarray] = {}
     t = V["talus"]
-    body = frac(t, A, 0.0, 0.6)
-    h = body @ U
-    y0, y1 = t[:, 1].min(), t[:, 1].max()
-
-    def band(lo, hi):
-        return body[(h >= y0 + lo * (y1 - y0)) & (h <= y0 + hi * (y1 - y0))]
-
-    p["tc_medial"] = centred_extreme(band(0.40, 0.55), -L, 0.001)
-    p["tc_lateral"] = ext(band(0.10, 0.35), L)
-    tx = t @ A
+    tn = np.asarray(dense["talus"].vertex_normals)
+    tx, th = t @ A, t @ U
+    xf = (tx - tx.min()) / np.ptp(tx)
+    hf = (th - th.min()) / np.ptp(th)
+    in_body = xf <= 0.6
+    facet = in_body & (xf >= 0.3) & (hf >= 0.3) & (tn @ -L > np.cos(np.radians(30.0)))
+    p["tc_medial"] = ext(t[facet], (-U + 0.5 * A) / np.hypot(1.0, 0.5))
+    p["tc_lateral"] = ext(t[in_body], (L - U) / np.sqrt(2.0))
     best = None
     for f in np.linspace(0.45, 0.85, 17):
         x0 = tx.min() + f * np.ptp(tx)

@@ -15,8 +15,8 @@ side: right
 units: m
 source: opensim-models Geometry real right foot, rules of tests/data/make_real_foot_landmarks.py
 landmarks:
-  tc_medial: [0.048378, 0.043114, -0.021563]
-  tc_lateral: [0.047761, 0.036866, 0.009275]
+  tc_medial: [0.058475, 0.040879, -0.019353]
+  tc_lateral: [0.050362, 0.032796, 0.00897]
   talar_neck_superior: [0.063696, 0.049859, -0.011498]
   calcaneus_posterolateral_inferior: [0.002803, 0.001005, 0.001234]
   sustentaculum_tali_superior: [0.049317, 0.036572, -0.023776]
