@@ -17,6 +17,7 @@ COMMANDS = [
     ("cli.axes_cmd", "axes"),
     ("cli.export_cmd", "export"),
     ("cli.landmarks_cmd", "landmarks"),
+    ("cli.sensitivity_cmd", "sensitivity"),
     ("cli.scale_cmd", "scale"),
     ("cli.ik_cmd", "ik"),
     ("cli.id_cmd", "inverse_dynamics"),
