@@ -16,7 +16,10 @@ from .common import load_model
 @click.argument("model_file", required=False)
 @click.argument("motion_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--external-loads", "-e", "external_loads", type=click.Path(dir_okay=False),
-              help="OpenSim ExternalLoads XML (any number of forces, each on its body).")
+              help="OpenSim ExternalLoads XML (any number of forces, each on its body), or the trial's .c3d "
+                   "(its force plates, assigned to the feet by contact).")
+@click.option("--mapping", "mapping", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="C3D trials: lab-to-model axes and marker renaming YAML (as `footms convert --config`).")
 @click.option("--setup", "-s", "setup", type=click.Path(exists=True, dir_okay=False),
               help="OpenSim InverseDynamicsTool setup XML; the arguments and options given override it.")
 @click.option("--cutoff", type=float, default=None,
@@ -28,7 +31,7 @@ from .common import load_model
               help="Output .sto. Default: the setup's results file, else <motion>_id.sto here.")
 def inverse_dynamics(model_file: str | None, motion_file: str | None, external_loads: str | None,
                      setup: str | None, cutoff: float | None, start: float | None,
-                     end: float | None, out: str | None) -> None:
+                     end: float | None, out: str | None, mapping: str | None) -> None:
     """Generalized forces from a motion (MODEL_FILE, MOTION_FILE .mot) and external loads.
 
     As OpenSim's ID: coordinates padded and low-pass filtered (3rd-order
@@ -39,6 +42,7 @@ def inverse_dynamics(model_file: str | None, motion_file: str | None, external_l
     """
     from footms.analyses.inverse_dynamics import inverse_dynamics as run_id
     from footms.io.setup_xml import IDSetup, read_id_setup
+    from footms.io.trials import read_loads
 
     try:
         cfg = read_id_setup(setup) if setup else IDSetup()
@@ -63,10 +67,13 @@ def inverse_dynamics(model_file: str | None, motion_file: str | None, external_l
 
     model = load_model(model_spec)
     tic = time.perf_counter()
+    nloads = 0
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            res = run_id(model, motion, external_loads=loads, cutoff=fc, start=t0, end=t1,
+            ext, data = (read_loads(loads, mapping) if loads else (None, None))
+            nloads = sum(f.enabled for f in ext.forces) if ext is not None else 0
+            res = run_id(model, motion, external_loads=ext, loads_data=data, cutoff=fc, start=t0, end=t1,
                          forces_to_exclude=cfg.forces_to_exclude or ("muscles",))
         for w in caught:
             click.echo(f"warning: {w.message}", err=True)
@@ -77,10 +84,6 @@ def inverse_dynamics(model_file: str | None, motion_file: str | None, external_l
     res.write(out_path)
     n = res.time.shape[0]
     filt = f"{fc:g} Hz low-pass" if fc >= 0 else "no filter"
-    nloads = 0
-    if loads:
-        from footms.io.external_loads import read_external_loads
-        nloads = sum(f.enabled for f in read_external_loads(loads).forces)
     click.echo(
         f"ID: {n} frames {res.time[0]:.4f}-{res.time[-1]:.4f} s, {len(res.labels)} coordinates, "
         f"{nloads} external force(s), {filt}, {seconds:.2f} s; wrote {out_path}"

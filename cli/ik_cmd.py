@@ -30,11 +30,13 @@ from .common import load_model, out_dir
               help="Fill marker gaps up to this many frames (default 0: drop the marker there).")
 @click.option("--compile/--no-compile", "compile_", default=False, show_default=True,
               help="Compile the IK objective to native code (needs a C compiler; cached).")
+@click.option("--mapping", "mapping", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="C3D trials: lab-to-model axes and marker renaming YAML (as `footms convert --config`).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 def ik(model_file: str, trial_file: str, setup_file: Optional[str], config_file: Optional[str],
        out: str, start: Optional[float], end: Optional[float], on_missing_marker: Optional[str],
-       gap_fill: Optional[int], compile_: bool, quiet: bool) -> None:
-    """Inverse kinematics of TRIAL_FILE (.trc) with MODEL_FILE (.osim or embedded name).
+       gap_fill: Optional[int], compile_: bool, mapping: Optional[str], quiet: bool) -> None:
+    """Inverse kinematics of TRIAL_FILE (.trc or .c3d) with MODEL_FILE (.osim or embedded name).
 
     Writes OUT/<trial>_ik.mot (degrees, OpenSim's format),
     OUT/<trial>_ik_marker_errors.sto (per frame total squared error, RMS and
@@ -64,7 +66,7 @@ def ik(model_file: str, trial_file: str, setup_file: Optional[str], config_file:
                     model, trial_file, setup_file=setup_file, config_file=config_file,
                     out_dir=out_dir(out), time_range=(start, end),
                     on_missing_marker=on_missing_marker, gap_fill_frames=gap_fill,
-                    progress=progress, compile=compile_)
+                    progress=progress, compile=compile_, mapping=mapping)
             finally:
                 if bar is not None:
                     bar.__exit__(None, None, None)

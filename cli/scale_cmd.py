@@ -30,20 +30,23 @@ from .common import load_model
 @click.option("--solver", type=click.Choice(["opensim", "exact"]), default=None,
               help="Static-pose IK: as OpenSim's assembler stops (default) or fully converged.")
 @click.option("--no-placement", is_flag=True, help="Skip marker placement.")
+@click.option("--mapping", "mapping", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="C3D trials: lab-to-model axes and marker renaming YAML (as `footms convert --config`).")
 def scale(model_file: str, static_trc: str, setup_file: Optional[str], config_file: Optional[str],
           mass: Optional[float], out: Optional[str], scaled_only: Optional[str],
-          exclude: tuple[str, ...], scale_all: bool, solver: Optional[str], no_placement: bool) -> None:
+          exclude: tuple[str, ...], scale_all: bool, solver: Optional[str], no_placement: bool,
+          mapping: Optional[str]) -> None:
     """Scale MODEL_FILE to the subject of STATIC_TRC.
 
     MODEL_FILE is an .osim path or an embedded model name (gait2392).
-    STATIC_TRC (the static trial) is used for the measurements and for the
+    STATIC_TRC (the static trial, .trc or .c3d) is used for the measurements and for the
     marker placement, whatever marker files the setup names. Give the
     settings with --setup (OpenSim XML) or --config (footms YAML). Writes
     the scaled model, <stem>_scale_factors.csv (body, x, y, z, source) and,
     when markers were placed, <stem>_static_pose.mot.
     """
     from footms.io.setup_xml import read_scale_setup
-    from footms.io.trc import read_trc
+    from footms.io.trials import read_markers
     from footms.leg.scale import read_scale_config, scale_subject, write_scale_outputs
 
     if (setup_file is None) == (config_file is None):
@@ -59,7 +62,7 @@ def scale(model_file: str, static_trc: str, setup_file: Optional[str], config_fi
                 setup.placer = None
             if solver is not None and setup.placer is not None:
                 setup.placer.solver = solver
-            trial = read_trc(static_trc)
+            trial = read_markers(static_trc, mapping)
             excl = [] if scale_all else (list(exclude) if exclude else None)
             result = scale_subject(setup, model=model, trial=trial, mass=mass, exclude=excl)
             target = Path(out) if out else Path(f"{setup.name or 'model'}_scaled.osim")

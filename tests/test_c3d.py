@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import PIPELINE, SHARED_DATA, need_shared
+from conftest import GAIT2392, PIPELINE, SHARED_DATA, need_shared
 from oracle import need_opensim, run_oracle
 
 from cli.main import main as cli_main
@@ -714,3 +714,94 @@ def test_opensim_reads_converted_files(walk_c3d, tmp_path: Path) -> None:
         for key, stem in (("force", "ground_force_v"), ("point", "ground_force_p"), ("torque", "ground_torque_")):
             want = np.column_stack([table.column(f"{p}{stem}{a}") for a in "xyz"])[rows]
             np.testing.assert_allclose(vals[key], want, rtol=1e-9, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- stages take a C3D
+
+
+def _mot_columns(path: Path) -> tuple[list[str], np.ndarray]:
+    t = read_storage(path)
+    return t.columns, t.data
+
+
+@pytest.mark.shared
+def test_ik_and_id_take_the_c3d_directly(walk_c3d, tmp_path: Path) -> None:
+    """`footms ik MODEL TRIAL.c3d` and `footms id ... -e TRIAL.c3d` give what the subject01 .trc and GRF
+    .xml give (those are checked against OpenSim in test_ik/test_inverse_dynamics); the C3D holds the same
+    data in float32 in a Z-up lab frame, so only rounding may differ."""
+    path, _ = walk_c3d
+    model = need_shared(PIPELINE / "OutputReference" / "subject01_simbody.osim")
+    setup = need_shared(PIPELINE / "subject01_Setup_IK.xml")
+    runs = {}
+    for key, trial in (("c3d", path), ("trc", WALK)):
+        out = tmp_path / key
+        res = CliRunner().invoke(cli_main, ["ik", str(model), str(trial), "--setup", str(setup), "-q",
+                                            "--start", "0.6", "--end", "0.8", "--out", str(out)])
+        assert res.exit_code == 0, res.output
+        runs[key] = _mot_columns(out / f"{trial.stem}_ik.mot")
+    (cc, qc), (ct, qt) = runs["c3d"], runs["trc"]
+    assert cc == ct and qc.shape == qt.shape and qc.shape[0] == 13
+    rot = [i for i, c in enumerate(ct) if c != "time" and not c.startswith("pelvis_t")]
+    tra = [ct.index(c) for c in ("pelvis_tx", "pelvis_ty", "pelvis_tz")]
+    assert np.max(np.abs(qc[:, rot] - qt[:, rot])) < 1e-3  # deg
+    assert np.max(np.abs(qc[:, tra] - qt[:, tra])) < 1e-6  # m
+    # ID with the plates of the C3D vs the pipeline's GRF as the C3D carries it: each foot's force only
+    # while loaded (>= THRESHOLD), its free moment about the vertical only (a plate measures no other)
+    from footms.analyses.inverse_dynamics import inverse_dynamics
+    from footms.io.osim import read_osim
+    from footms.io.storage import Table
+
+    motion = need_shared(PIPELINE / "OutputReference" / "subject01_walk1_ik.mot")
+    out = tmp_path / "id_c3d.sto"
+    res = CliRunner().invoke(cli_main, ["id", str(model), str(motion), "-e", str(path), "--cutoff", "6",
+                                        "--start", "0.6", "--end", "2.2", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "2 external force(s)" in res.output
+    cc, gc = _mot_columns(out)
+    grf = read_storage(GRF)
+    data = grf.data.copy()
+    data[:, 0] = np.arange(len(data)) / 600.0  # the .mot stores 600 Hz times rounded to 0.1 ms
+    for p in ("", "1_"):
+        off = grf.column(f"{p}ground_force_vy") < THRESHOLD
+        for q in ("ground_force_vx", "ground_force_vy", "ground_force_vz", "ground_torque_y"):
+            data[off, grf.columns.index(p + q)] = 0.0
+        for q in ("ground_torque_x", "ground_torque_z"):
+            data[:, grf.columns.index(p + q)] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = inverse_dynamics(read_osim(model), motion, cutoff=6.0, start=0.6, end=2.2,
+                               external_loads=read_external_loads(PIPELINE / "subject01_walk1_grf.xml"),
+                               loads_data=Table(columns=list(grf.columns), data=data, name="grf", in_degrees=False))
+    assert list(ref.labels) == cc[1:]
+    np.testing.assert_allclose(gc[:, 0], ref.time, atol=1e-9)
+    # the COP of an unloaded foot is not data (the pipeline's .mot and the C3D hold different values
+    # there): frames within 25 ms of a contact edge, where the load interpolation sees it, are left out
+    edges = np.concatenate([grf.time[1:][np.diff((grf.column(f"{p}ground_force_vy") >= THRESHOLD).astype(int)) != 0]
+                            for p in ("", "1_")])
+    keep = np.min(np.abs(ref.time[:, None] - edges[None, :]), axis=1) > 0.025
+    assert keep.sum() > 60
+    peak = np.max(np.abs(ref.forces), axis=0)
+    assert np.max(np.abs(gc[keep, 1:] - ref.forces[keep]) / np.maximum(peak, 1.0)) < 1e-5
+
+
+@pytest.mark.shared
+def test_scale_takes_a_static_c3d(tmp_path: Path) -> None:
+    """`footms scale MODEL static.c3d --setup ...` gives the scale factors and placed markers of the .trc."""
+    static = need_shared(PIPELINE / "subject01_static.trc")
+    setup = need_shared(PIPELINE / "subject01_Setup_Scale.xml")
+    generic = need_shared(GAIT2392)
+    tr = read_trc(static)
+    c = _new_c3d([f"S01:{n}" for n in tr.marker_names], _model_to_lab(tr.positions) * 1e3, tr.rate)
+    c3d_path = tmp_path / "static.c3d"
+    c.write(str(c3d_path))
+    factors = {}
+    for key, trial in (("c3d", c3d_path), ("trc", static)):
+        out = tmp_path / key / "s01.osim"
+        res = CliRunner().invoke(cli_main, ["scale", str(generic), str(trial), "--setup", str(setup),
+                                            "--out", str(out)])
+        assert res.exit_code == 0, res.output
+        rows = (out.parent / "s01_scale_factors.csv").read_text().splitlines()
+        factors[key] = {r.split(",")[0]: np.array([float(x) for x in r.split(",")[1:4]]) for r in rows[1:]}
+    assert factors["c3d"].keys() == factors["trc"].keys()
+    for body, f in factors["trc"].items():
+        np.testing.assert_allclose(factors["c3d"][body], f, rtol=0, atol=1e-6, err_msg=body)

@@ -1089,6 +1089,7 @@ def run_ik_files(
     gap_fill_frames: Optional[int] = None,
     progress: Optional[ProgressCallback] = None,
     compile: bool = False,
+    mapping: "Optional[str | os.PathLike[str]]" = None,
 ) -> tuple[IKResult, dict[str, Path]]:
     """Read model, trial and settings, run IK and write the outputs (the CLI's job).
 
@@ -1103,7 +1104,7 @@ def run_ik_files(
     """
     from footms.io.osim import read_osim
     from footms.io.setup_xml import read_ik_config, read_ik_setup
-    from footms.io.trc import read_trc
+    from footms.io.trials import read_markers
 
     if setup_file is not None and config_file is not None:
         raise FootmsInputError("give either an OpenSim setup XML or a footms YAML config, not both")
@@ -1113,7 +1114,7 @@ def run_ik_files(
     elif config_file is not None:
         setup = read_ik_config(config_file)
     model = model_file if isinstance(model_file, Model) else read_osim(model_file)
-    trial = read_trc(trial_file)
+    trial = read_markers(trial_file, mapping)
     tr = None
     if time_range is not None and any(v is not None for v in time_range):
         base = setup.time_range if setup is not None else (-math.inf, math.inf)

@@ -134,3 +134,61 @@ def load_trial(
         grf_path = None
     table = read_storage(grf_path) if grf_path is not None else None
     return Trial(markers=markers, grf=table, external_loads=loads, source=path, grf_source=grf_path)
+
+
+def read_markers(
+    path: str | os.PathLike[str],
+    config: MappingConfig | str | os.PathLike[str] | None = None,
+    *,
+    strict: bool = True,
+) -> MarkerTrial:
+    """Marker trajectories of a .trc or a .c3d, in the model frame, m.
+
+    A .c3d is rotated to the model frame and its labels renamed by ``config``
+    (a :class:`MappingConfig` or its YAML file; default: lab Z up -> model Y
+    up, subject prefixes stripped); a .trc is read as written. This is how
+    the marker-based stages (scale, IK) accept a gait-lab C3D directly.
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".c3d":
+        return load_trial(path, config=_mapping(config), strict=strict).markers
+    if path.suffix.lower() != ".trc":
+        raise FootmsInputError(
+            f"{path}: marker trajectories come from a .trc or a .c3d file, not {path.suffix or 'no extension'}"
+        )
+    return read_trc(path, strict=strict)
+
+
+def read_loads(
+    path: str | os.PathLike[str],
+    config: MappingConfig | str | os.PathLike[str] | None = None,
+) -> tuple[ExternalLoads, Table | None]:
+    """External loads from an ExternalLoads .xml (data: its datafile) or a .c3d.
+
+    Returns ``(loads, data)``: for a .c3d the plates' forces assigned to the
+    feet by contact detection (:func:`footms.io.c3d_mapping.model_trial`) and
+    their table (OpenSim GRF columns, model frame, SI); for an .xml the loads
+    and None (the data is the file's ``<datafile>``).
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".c3d":
+        trial = load_trial(path, config=_mapping(config))
+        if trial.external_loads is None or trial.grf is None:
+            raise FootmsInputError(
+                f"{path}: no force-plate data (FORCE_PLATFORM group) to use as external loads; "
+                "give an ExternalLoads .xml instead"
+            )
+        return trial.external_loads, trial.grf
+    if path.suffix.lower() != ".xml":
+        raise FootmsInputError(
+            f"{path}: external loads come from an ExternalLoads .xml or a .c3d, not {path.suffix or 'no extension'}"
+        )
+    return read_external_loads(path), None
+
+
+def _mapping(config: MappingConfig | str | os.PathLike[str] | None) -> MappingConfig | None:
+    if config is None or isinstance(config, MappingConfig):
+        return config
+    from footms.io.c3d_mapping import load_config
+
+    return load_config(config)

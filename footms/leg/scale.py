@@ -1192,11 +1192,11 @@ def place_markers(
 
 # ---------------------------------------------------------------- the tool
 def _read_trial(path: Optional[Path], what: str) -> MarkerTrial:
-    from footms.io.trc import read_trc
+    from footms.io.trials import read_markers
 
     if path is None:
         raise FootmsInputError(f"{what}: no marker file (static trial); set marker_file or pass the trial")
-    return read_trc(path)
+    return read_markers(path)
 
 
 def scale_subject(
