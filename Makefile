@@ -30,6 +30,9 @@ test: install
 
 bench: install
 	$(PY) benchmarks/moment_arms.py
+	$(PY) benchmarks/ik_id.py
+	$(PY) benchmarks/so.py
+	$(PY) benchmarks/sensitivity.py
 
 # Every subject of $(STUDY) through file targets (one stamp per subject, in the generated
 # derivatives/footms/<study>/subjects.mk): `make cohort STUDY=configs/study.yaml -j4` runs the
