@@ -154,7 +154,8 @@ def _text(el: ET.Element, tag: str) -> Optional[str]:
     return t or None
 
 
-def _float(text: str, where: str) -> float:
+def parse_number(text: str, where: str) -> float:
+    """A number of an XML/YAML setting, accepting inf/-inf as OpenSim does; ``where`` names it in errors."""
     t = text.strip().lower()
     if t in ("inf", "infinity", "+inf", "+infinity"):
         return math.inf
@@ -168,7 +169,7 @@ def _float(text: str, where: str) -> float:
 
 def _xml_float(el: ET.Element, tag: str, default: float, path: Path) -> float:
     t = _text(el, tag)
-    return default if t is None else _float(t, f"{path}: <{tag}>")
+    return default if t is None else parse_number(t, f"{path}: <{tag}>")
 
 
 def _bool(text: Optional[str], default: bool, where: str) -> bool:
@@ -195,7 +196,7 @@ def _time_range(text: Optional[str], where: str) -> tuple[float, float]:
     parts = text.split()
     if len(parts) != 2:
         raise FootmsInputError(f"{where}: {text!r} must be two times 'start end' in s")
-    t0, t1 = (_float(p, where) for p in parts)
+    t0, t1 = (parse_number(p, where) for p in parts)
     return (t0, t1)
 
 
@@ -356,7 +357,7 @@ def ik_setup_from_mapping(cfg: Mapping[str, Any], base: str | os.PathLike[str] =
         results_directory=path_of("results_directory"),
         time_range=_yaml_time_range(cfg.get("time_range"), where),
         accuracy=float(cfg.get("accuracy", 1e-5)),
-        constraint_weight=_float(str(cfg.get("constraint_weight", "inf")), f"{where}: ik.constraint_weight"),
+        constraint_weight=parse_number(str(cfg.get("constraint_weight", "inf")), f"{where}: ik.constraint_weight"),
         report_errors=bool(cfg.get("report_errors", True)),
         tasks=tasks,
     )
@@ -582,7 +583,7 @@ def read_scale_setup(path: str | os.PathLike[str]):
             if len(vals) != 3:
                 raise FootmsInputError(f"{spath}: <Scale> <scales> {vals!r} must be three factors")
             manual.append(ManualScale(_text(s, "segment") or "",
-                                      [_float(v, f"{spath}: <scales>") for v in vals],
+                                      [parse_number(v, f"{spath}: <scales>") for v in vals],
                                       _bool(_text(s, "apply"), True, f"{spath}: <Scale> <apply>")))
         setup.scaler = ModelScalerSettings(
             apply=_bool(_text(ms, "apply"), True, f"{w} <apply>"),
