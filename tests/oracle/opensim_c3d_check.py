@@ -21,10 +21,7 @@ import os
 import sys
 
 import opensim as osim
-
-
-def _vec(v) -> list[float]:
-    return [v.get(0), v.get(1), v.get(2)]
+from opensim_loads import external_force_values, vec3
 
 
 def _num(x: float):
@@ -47,7 +44,7 @@ def main(argv: list[str]) -> int:
             "meta": {k: table.getTableMetaDataAsString(k) for k in table.getTableMetaDataKeys()},
             "time0": table.getIndependentColumn()[0],
             "time_last": table.getIndependentColumn()[table.getNumRows() - 1],
-            "row0": [[_num(c) for c in _vec(row0[i])] for i in range(row0.size())],
+            "row0": [[_num(c) for c in vec3(row0[i])] for i in range(row0.size())],
         }
     }
 
@@ -79,28 +76,7 @@ def main(argv: list[str]) -> int:
         )
     out["loads"] = {"n_forces": loads.getSize(), "datafile": loads.getDataFileName(), "forces": forces}
     if times:
-        datafile = loads.getDataFileName()
-        if not os.path.isabs(datafile):
-            datafile = os.path.join(os.path.dirname(xml), datafile)
-        data = osim.Storage(datafile)
-        model = osim.Model()
-        for body_name in sorted({f["applied_to_body"] for f in forces} - {"ground"}):
-            body = osim.Body(body_name, 1.0, osim.Vec3(0), osim.Inertia(1, 1, 1))
-            model.addBody(body)
-            model.addJoint(osim.FreeJoint("free_" + body_name, model.getGround(), body))
-        for i in range(loads.getSize()):
-            f = loads.get(i).clone()
-            f.setDataSource(data)
-            model.addForce(f)
-        model.initSystem()
-        values = {}
-        for i in range(model.getForceSet().getSize()):
-            f = osim.ExternalForce.safeDownCast(model.getForceSet().get(i))
-            values[f.getName()] = {
-                "force": [_vec(f.getForceAtTime(t)) for t in times],
-                "point": [_vec(f.getPointAtTime(t)) for t in times],
-                "torque": [_vec(f.getTorqueAtTime(t)) for t in times],
-            }
+        values = external_force_values(loads, xml, {f["applied_to_body"] for f in forces}, times)
         out["loads"]["times"] = times
         out["loads"]["values"] = values
     print(json.dumps(out))

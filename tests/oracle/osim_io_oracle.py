@@ -21,6 +21,7 @@ import os
 import sys
 
 import opensim as osim
+from opensim_loads import external_force_values, vec3
 
 
 def _trc(path: str) -> dict:
@@ -58,10 +59,6 @@ def _sto(path: str) -> dict:
     }
 
 
-def _vec(v) -> list[float]:
-    return [v.get(0), v.get(1), v.get(2)]
-
-
 def _extloads(path: str, times: list[float]) -> dict:
     loads = osim.ExternalLoads(path, True)
     forces = []
@@ -83,28 +80,7 @@ def _extloads(path: str, times: list[float]) -> dict:
     out = {"n_forces": loads.getSize(), "name": loads.getName(),
            "datafile": loads.getDataFileName(), "forces": forces}
     if times:
-        datafile = loads.getDataFileName()
-        if not os.path.isabs(datafile):
-            datafile = os.path.join(os.path.dirname(os.path.abspath(path)), datafile)
-        storage = osim.Storage(datafile)
-        model = osim.Model()
-        for body_name in sorted({f["applied_to_body"] for f in forces} - {"ground"}):
-            body = osim.Body(body_name, 1.0, osim.Vec3(0), osim.Inertia(1, 1, 1))
-            model.addBody(body)
-            model.addJoint(osim.FreeJoint("free_" + body_name, model.getGround(), body))
-        for i in range(loads.getSize()):
-            f = loads.get(i).clone()
-            f.setDataSource(storage)
-            model.addForce(f)
-        model.initSystem()
-        values = {}
-        for i in range(model.getForceSet().getSize()):
-            f = osim.ExternalForce.safeDownCast(model.getForceSet().get(i))
-            values[f.getName()] = {
-                "force": [_vec(f.getForceAtTime(t)) for t in times],
-                "point": [_vec(f.getPointAtTime(t)) for t in times],
-                "torque": [_vec(f.getTorqueAtTime(t)) for t in times],
-            }
+        values = external_force_values(loads, path, {f["applied_to_body"] for f in forces}, times)
         out["times"] = times
         out["values"] = values
     return out
