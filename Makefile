@@ -6,7 +6,7 @@ FOOTMS := $(VENV)/bin/footms
 OUT    ?= out
 STUDY  ?= configs/demo_study.yaml
 
-.PHONY: install demo test bench clean cohort report
+.PHONY: install demo test bench clean cohort report real-feet
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,6 +44,11 @@ cohort: install
 # Group statistics, figures and the HTML report of $(STUDY) (after the cohort has run).
 report: cohort
 	$(FOOTMS) study $(STUDY) --no-run
+
+# The demo study's pipeline on the real right and left foot of ../shared/data (sub-R, sub-L in
+# out/real-feet, see configs/real_feet_study.yaml; FOOTMS_SHARED_DATA=/path/to/shared/data if elsewhere).
+real-feet: install
+	$(FOOTMS) study configs/real_feet_study.yaml -q
 
 clean:
 	rm -rf $(OUT)

@@ -28,6 +28,7 @@ COMMANDS = [
     ("cli.run_cmd", "run"),
     ("cli.study_cmd", "study"),
     ("cli.so_cmd", "so"),
+    ("cli.foot_so_cmd", "foot_so"),
 ]
 
 

@@ -51,6 +51,8 @@ __all__ = [
     "actuators_from_xml_elements",
     "actuators_from_mapping",
     "reserve_actuators",
+    "format_actuators",
+    "write_actuators",
 ]
 
 ACTUATOR_TYPES = ("CoordinateActuator", "PointActuator", "TorqueActuator")
@@ -363,3 +365,62 @@ def read_actuators(path: str | os.PathLike[str]) -> list[Actuator]:
     for a in acts:
         a.source = str(p)
     return acts
+
+
+# ------------------------------------------------------------------ writing
+def _fmt_num(x: float) -> str:
+    x = float(x)
+    if math.isinf(x):
+        return "Inf" if x > 0 else "-Inf"  # as OpenSim writes it
+    return repr(x)
+
+
+def format_actuators(actuators: Iterable[Actuator], name: str = "actuators") -> str:
+    """OpenSim 4 ForceSet XML (``<ForceSet><objects>...``) of ``actuators``.
+
+    Bodies are written by name (OpenSim 4.6's PointActuator ``body`` and
+    TorqueActuator ``bodyA``/``bodyB`` are body-name properties, not socket
+    paths); :func:`read_actuators` reads the file back.
+    """
+    from xml.sax.saxutils import escape, quoteattr
+
+    def frame(b: Optional[str]) -> str:
+        return b or ""
+
+    def vec(v) -> str:
+        return " ".join(_fmt_num(x) for x in np.asarray(v, float).reshape(3))
+
+    def boolean(b: bool) -> str:
+        return "true" if b else "false"
+
+    i3, i4 = "\t" * 3, "\t" * 4
+    lines = ['<?xml version="1.0" encoding="UTF-8" ?>', '<OpenSimDocument Version="40000">',
+             f"\t<ForceSet name={quoteattr(name)}>", "\t\t<objects>"]
+    for a in actuators:
+        if a.type not in ACTUATOR_TYPES:
+            raise FootmsInputError(f"actuator {a.name!r}: type {a.type!r} cannot be written "
+                                   f"({', '.join(ACTUATOR_TYPES)})")
+        body = [("appliesForce", boolean(a.applies_force)), ("min_control", _fmt_num(a.min_control)),
+                ("max_control", _fmt_num(a.max_control)), ("optimal_force", _fmt_num(a.optimal_force))]
+        if a.type == "CoordinateActuator":
+            body.append(("coordinate", a.coordinate or ""))
+        elif a.type == "PointActuator":
+            body += [("body", frame(a.body)), ("point", vec(a.point)),
+                     ("point_is_global", boolean(a.point_is_global)), ("direction", vec(a.direction)),
+                     ("force_is_global", boolean(a.force_is_global))]
+        else:
+            body += [("bodyA", frame(a.body_a)), ("bodyB", frame(a.body_b)), ("axis", vec(a.axis)),
+                     ("torque_is_global", boolean(a.torque_is_global))]
+        lines.append(f"{i3}<{a.type} name={quoteattr(a.name)}>")
+        lines += [f"{i4}<{k}>{escape(v)}</{k}>" for k, v in body]
+        lines.append(f"{i3}</{a.type}>")
+    lines += ["\t\t</objects>", "\t\t<groups />", "\t</ForceSet>", "</OpenSimDocument>"]
+    return "\n".join(lines) + "\n"
+
+
+def write_actuators(path: str | os.PathLike[str], actuators: Iterable[Actuator],
+                    name: str = "actuators") -> Path:
+    """Write ``actuators`` as an OpenSim ForceSet XML file, atomically (``opensim.ForceSet(path)`` loads it)."""
+    from footms.io.atomic import atomic_write_text
+
+    return atomic_write_text(path, format_actuators(actuators, name))

@@ -241,7 +241,11 @@ STUDY_SCHEMA: dict[str, Any] = {
     "description": Opt("str", "", "free text"),
     "subjects_dir": Opt("str", ".", "folder of the subject folders, relative to this file"),
     "generate": Opt("choice", None, "make the cohort first when subjects_dir is missing: `demo` "
-                    "(footms demo)", choices=["demo"], nullable=True),
+                    "(footms demo) or `real-feet` (the right and left foot of ../shared/data as sub-R and "
+                    "sub-L, footms.study.real_feet; kept up to date on every load)", choices=["demo", "real-feet"],
+                    nullable=True),
+    "shared_data": Opt("str", None, "the shared data folder for `generate: real-feet`, relative to this file "
+                       "(null: $FOOTMS_SHARED_DATA, else ../shared/data next to the repository)", nullable=True),
     "config": Opt("file", None, "pipeline config, relative to this file (null: the defaults)", nullable=True),
     "subjects": Opt("list", None, "subject ids or {id, group, trials, overrides}; null: every sub-* folder",
                     nullable=True, item="any"),
@@ -571,7 +575,9 @@ def load_study(path, *, generate: bool = True) -> Study:
     """Read and validate a study config; subjects resolved (all problems listed at once).
 
     With ``generate`` and ``generate: demo`` in the file, a missing
-    ``subjects_dir`` is filled with the demo cohort first.
+    ``subjects_dir`` is filled with the demo cohort first; with ``generate:
+    real-feet`` the two real-feet subjects are written (or left as they are
+    when up to date) from the shared data (:mod:`footms.study.real_feet`).
     """
     path = Path(path)
     raw = _read_yaml(path, "study config")
@@ -585,6 +591,12 @@ def load_study(path, *, generate: bool = True) -> Study:
         from .demo import make_demo_cohort
 
         make_demo_cohort(sdir, study_config=False)
+    if data.get("generate") == "real-feet" and generate:
+        from .real_feet import SUBJECTS, make_real_feet_cohort, shared_data_dir
+
+        ids = [str(e["id"] if isinstance(e, Mapping) else e) for e in (data.get("subjects") or SUBJECTS)]
+        make_real_feet_cohort(sdir, shared_data_dir(data.get("shared_data"), path.parent),
+                              subjects=[i for i in ids if i in SUBJECTS])
     if not sdir.is_dir():
         raise FootmsConfigError(f"{path}: subjects_dir: folder not found: {sdir}. Fix: correct subjects_dir "
                                 "(relative to the study file)" + ("" if data.get("generate") else

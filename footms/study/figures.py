@@ -13,7 +13,7 @@ import pandas as pd  # noqa: E402
 
 __all__ = ["save_figure", "plot_moment_arms", "plot_axes_planes", "plot_angle_boxes", "plot_group_curves",
            "plot_moment_arm_boxes", "plot_marker_errors", "GROUP_COLORS", "group_color",
-           "plot_marker_error_bars"]
+           "plot_marker_error_bars", "plot_extrinsic_activations", "MUSCLE_LABELS"]
 
 
 def save_figure(fig, path: str | Path, dpi: int = 150) -> Path:
@@ -294,4 +294,69 @@ def plot_marker_error_bars(errors: pd.DataFrame, path, title: str = "", color_by
         ax.legend(handles, cats, frameon=False, fontsize=7, loc="upper right", ncol=2)
     ax.set_title(title or "IK marker errors per marker (bar: RMS, triangle: max)")
     ax.spines[["top", "right"]].set_visible(False)
+    return save_figure(fig, path)
+
+
+#: display names of the Gait2392 lower-leg muscles (side suffix dropped)
+MUSCLE_LABELS = {"tib_ant": "tibialis anterior", "ext_hal": "extensor hallucis longus",
+                 "ext_dig": "extensor digitorum longus", "per_tert": "peroneus tertius", "soleus": "soleus",
+                 "med_gas": "gastrocnemius medialis", "lat_gas": "gastrocnemius lateralis",
+                 "tib_post": "tibialis posterior", "flex_dig": "flexor digitorum longus",
+                 "flex_hal": "flexor hallucis longus", "per_long": "peroneus longus", "per_brev": "peroneus brevis"}
+_MODEL_STYLES = [("#b2182b", "-", 1.8), ("#4d4d4d", "--", 1.4), ("#2166ac", ":", 1.4), ("#1b7837", "-.", 1.4)]
+
+
+def _muscle_label(name: str) -> str:
+    stem = name[:-2] if name.endswith(("_r", "_l")) else name
+    return MUSCLE_LABELS.get(stem, name)
+
+
+def plot_extrinsic_activations(curves, path, toe_off: float | None = None, xlabel: str = "stride (%)",
+                               title: str = "", ncol: int = 4):
+    """Thesis Figure 3.10: activation (0-1) of each extrinsic foot muscle over the stride, one panel
+    per muscle, one line per model (e.g. personalized vs generic), toe-off as a vertical line.
+
+    ``curves``: {muscle: [(model label, activation (n,)), ...]} in panel order; the x axis is
+    0-100 % over the n samples. ``toe_off``: % of the stride (None: no line, e.g. stance only).
+    """
+    import numpy as np
+
+    panels = list(curves)
+    ncol = max(1, min(ncol, len(panels)))
+    nrow = max(1, -(-len(panels) // ncol))
+    fig, axs = plt.subplots(nrow, ncol, figsize=(2.6 * ncol, 2.0 * nrow + 0.6), sharex=True, sharey=True,
+                            squeeze=False)
+    labels = list(dict.fromkeys(lab for p in panels for lab, _ in curves[p]))
+    style = {lab: _MODEL_STYLES[k % len(_MODEL_STYLES)] for k, lab in enumerate(labels)}
+    for k, p in enumerate(panels):
+        ax = axs[k // ncol][k % ncol]
+        if toe_off is not None:
+            ax.axvspan(toe_off, 100.0, color="0.93", lw=0, zorder=0)
+            ax.axvline(toe_off, color="0.45", lw=0.8, ls="--", zorder=1)
+        for lab, y in curves[p]:
+            y = np.asarray(y, float)
+            c, ls, lw = style[lab]
+            ax.plot(np.linspace(0.0, 100.0, len(y)), y, color=c, ls=ls, lw=lw, label=lab, zorder=2)
+        ax.set_title(_muscle_label(p), fontsize=9)
+        ax.set_xlim(0.0, 100.0)
+        ax.set_ylim(0.0, 1.0)
+        ax.set_xticks([0, 20, 40, 60, 80, 100])
+        ax.tick_params(labelsize=7)
+        ax.spines[["top", "right"]].set_visible(False)
+        if k % ncol == 0:
+            ax.set_ylabel("activation", fontsize=8)
+        if k // ncol == nrow - 1 or k + ncol >= len(panels):
+            ax.set_xlabel(xlabel, fontsize=8)
+            ax.tick_params(labelbottom=True)
+    for k in range(len(panels), nrow * ncol):
+        axs[k // ncol][k % ncol].axis("off")
+    handles = [plt.Line2D([0], [0], color=style[lab][0], ls=style[lab][1], lw=style[lab][2]) for lab in labels]
+    names = list(labels)
+    if toe_off is not None:
+        handles.append(plt.Line2D([0], [0], color="0.45", lw=0.8, ls="--"))
+        names.append(f"toe-off ({toe_off:.0f} %); swing shaded")
+    fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False, fontsize=8)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.97 if title else 1.0))
+    if title:
+        fig.suptitle(title, fontsize=10, y=0.995)
     return save_figure(fig, path)

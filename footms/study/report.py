@@ -89,6 +89,14 @@ def study_results(study: Study, runs: Optional[dict] = None, figures: bool = Tru
                        runs=runs)
     res.tables["subjects"] = write_table(subjects, out / "subjects.csv")
 
+    counts = subjects["group"].value_counts()
+    tested = [ref] + list(compare if compare is not None else sorted(set(subjects["group"].dropna()) - {ref}))
+    small = {grp: int(counts.get(grp, 0)) for grp in tested if counts.get(grp, 0) < 2}
+    if small:
+        res.notes.append("group tests need >= 2 subjects per group (Mann-Whitney U); "
+                         + ", ".join(f"{grp}: {n}" for grp, n in small.items())
+                         + ", so no U or p is computed: the tables compare the groups descriptively "
+                         f"(medians, difference = group - {ref}).")
     sides = dict(zip(subjects["subject"], subjects["side"]))
     axes = collect_axes(deriv, groups, STAGE_FOLDERS["axes"], sides)
     if len(axes):
@@ -207,6 +215,9 @@ def html_report(res: StudyResults, title: Optional[str] = None) -> str:
         parts.append("<p>Angles (deg) of the axis projections on the anatomical planes: frontal and sagittal "
                      "= angle with the ground, transverse = angle with the mediolateral axis, anticlockwise "
                      "positive (a left foot mirrored to a right one).</p>")
+        if res.axes_stats["p"].isna().all():
+            parts.append("<p class='note'>No group test: group tests need &gt;= 2 subjects per group. The "
+                         "table compares the groups descriptively (median_group - median_reference).</p>")
         parts.append(_table(res.axes_stats[cols], significant=True))
         for k in ("axes_planes", "axes_boxes"):
             if k in res.figures:

@@ -12,7 +12,8 @@
   landmarks): plausible axes never wrap.
 * :func:`compare_groups`: Mann-Whitney U per quantity (scipy, exact p for
   small groups: with 4 vs 4 the smallest two-sided p is 2/70 = 0.029),
-  group medians and IQRs.
+  group medians and IQRs; a group of fewer than 2 subjects is compared
+  descriptively only (no U, no p).
 * :func:`collect_study`: the per-subject tables of a study's derivatives
   (``axes/axes.csv``; ``moment-arms/*.csv`` when that stage has run).
 """
@@ -129,12 +130,16 @@ def read_table(path) -> pd.DataFrame:
 # ----------------------------------------------------------------- statistics
 def compare_groups(data: pd.DataFrame, value: str = "value", by: Sequence[str] = ("quantity",),
                    group: str = "group", reference: str = "control", compare: Optional[Sequence[str]] = None,
-                   alternative: str = "two-sided", method: str = "exact", alpha: float = 0.05) -> pd.DataFrame:
+                   alternative: str = "two-sided", method: str = "exact", alpha: float = 0.05,
+                   min_group_size: int = 2) -> pd.DataFrame:
     """Mann-Whitney U of ``value`` between ``reference`` and each group of ``compare``, per ``by`` cell.
 
     Returns one row per cell and compared group: n, median and IQR of both
     groups, the median difference (compared - reference), U (of the compared
-    group), p and ``significant`` (p < alpha).
+    group), p and ``significant`` (p < alpha). A group with fewer than
+    ``min_group_size`` values gets no test (U and p NaN, not significant):
+    the row is then a descriptive comparison (with one subject per group the
+    medians are the values and ``difference`` their difference).
     """
     from scipy.stats import mannwhitneyu
 
@@ -153,7 +158,7 @@ def compare_groups(data: pd.DataFrame, value: str = "value", by: Sequence[str] =
                         "median_group": np.median(y) if len(y) else np.nan,
                         "iqr_group": float(np.subtract(*np.percentile(y, [75, 25]))) if len(y) else np.nan})
             row["difference"] = row["median_group"] - row["median_reference"]
-            if len(x) and len(y):
+            if len(x) >= max(1, min_group_size) and len(y) >= max(1, min_group_size):
                 m = method if method != "auto" else ("exact" if len(x) + len(y) <= 16 else "asymptotic")
                 res = mannwhitneyu(y, x, alternative=alternative, method=m)
                 row["U"], row["p"] = float(res.statistic), float(res.pvalue)
