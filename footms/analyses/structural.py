@@ -177,7 +177,7 @@ def plot_axes(tables: Union[pd.DataFrame, Mapping[str, pd.DataFrame]], path, tit
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from footms.study.figures import save_figure
+    from footms.study.figures import axis_panel, save_figure
 
     if isinstance(tables, pd.DataFrame):
         tables = {"model": tables}
@@ -201,13 +201,7 @@ def plot_axes(tables: Union[pd.DataFrame, Mapping[str, pd.DataFrame]], path, tit
                 st.update((styles or {}).get(name, {}))
                 u = np.array([math.cos(math.radians(ang)), math.sin(math.radians(ang))])
                 ax.plot([-u[0], u[0]], [-u[1], u[1]], label=f"{name} {ang:+.1f}", **st)
-            ax.axhline(0, color="0.8", lw=0.7)
-            ax.axvline(0, color="0.8", lw=0.7)
-            ax.set_xlim(-1.1, 1.1)
-            ax.set_ylim(-1.1, 1.1)
-            ax.set_aspect("equal")
-            ax.set_xticks([])
-            ax.set_yticks([])
+            axis_panel(ax)
             view, hx, vy = labels[plane]
             ax.set_xlabel(f"{hx} \u2192", fontsize=7)
             ax.set_ylabel(f"{vy} \u2192", fontsize=7)

@@ -43,6 +43,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from footms.io.errors import FootmsInputError
+from footms.io.setup_xml import parse_number
 
 __all__ = [
     "Actuator",
@@ -105,18 +106,6 @@ class Actuator:
 
 
 # ------------------------------------------------------------------ parsing helpers
-def _num(text: str, where: str) -> float:
-    t = text.strip().lower()
-    if t in ("inf", "infinity", "+inf", "+infinity"):
-        return math.inf
-    if t in ("-inf", "-infinity"):
-        return -math.inf
-    try:
-        return float(t)
-    except ValueError:
-        raise FootmsInputError(f"{where}: {text!r} is not a number; fix the value") from None
-
-
 def _bool(text: str, where: str) -> bool:
     t = str(text).strip().lower()
     if t in ("true", "1", "yes"):
@@ -133,7 +122,7 @@ def _vec3(value: Any, where: str) -> np.ndarray:
         parts = list(value) if isinstance(value, Iterable) else [value]
     if len(parts) != 3:
         raise FootmsInputError(f"{where}: needs 3 numbers, got {value!r}")
-    return np.array([_num(str(p), where) for p in parts])
+    return np.array([parse_number(str(p), where) for p in parts])
 
 
 def _frame_name(name: Optional[str]) -> Optional[str]:
@@ -186,11 +175,11 @@ def _from_element(el: ET.Element, where: str) -> Actuator:
 
     act = Actuator(name=name, type=el.tag)
     if (t := text("optimal_force")) is not None:
-        act.optimal_force = _num(t, f"{w} <optimal_force>")
+        act.optimal_force = parse_number(t, f"{w} <optimal_force>")
     if (t := text("min_control")) is not None:
-        act.min_control = _num(t, f"{w} <min_control>")
+        act.min_control = parse_number(t, f"{w} <min_control>")
     if (t := text("max_control")) is not None:
-        act.max_control = _num(t, f"{w} <max_control>")
+        act.max_control = parse_number(t, f"{w} <max_control>")
     if (t := text("appliesForce")) is not None:
         act.applies_force = _bool(t, f"{w} <appliesForce>")
     if (t := text("isDisabled")) is not None and _bool(t, f"{w} <isDisabled>"):
@@ -275,7 +264,7 @@ def _from_mapping(spec: Mapping[str, Any], where: str) -> Actuator:
     act = Actuator(name=name, type=typ)
     for key in ("optimal_force", "min_control", "max_control"):
         if key in spec:
-            setattr(act, key, _num(str(spec[key]), f"{w}.{key}"))
+            setattr(act, key, parse_number(str(spec[key]), f"{w}.{key}"))
     for key in ("applies_force", "appliesForce"):
         if key in spec:
             act.applies_force = _bool(spec[key], f"{w}.{key}")

@@ -58,6 +58,17 @@ GROUP_COLORS = {"control": "#4d4d4d", "varus": "#1f77b4", "cp": "#1f77b4", "equi
 _EXTRA = ["#d62728", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
 
 
+def axis_panel(ax) -> None:
+    """Prepare a panel for axis directions drawn as unit lines: cross-hairs, equal aspect, no ticks."""
+    ax.axhline(0, color="0.8", lw=0.7)
+    ax.axvline(0, color="0.8", lw=0.7)
+    ax.set_xlim(-1.1, 1.1)
+    ax.set_ylim(-1.1, 1.1)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
 def group_color(group, groups=()) -> str:
     """Colour of a group: fixed for control/varus/CP, else from a fixed cycle by its order in ``groups``."""
     g = str(group).lower()
@@ -97,13 +108,7 @@ def plot_axes_planes(table: pd.DataFrame, path, title: str = "", joints=None):
                 t = np.radians(float(row[f"{p}_deg"]))
                 ax.plot([-np.cos(t), np.cos(t)], [-np.sin(t), np.sin(t)], color=group_color(row["group"], groups),
                         lw=1.4, alpha=0.85)
-            ax.axhline(0, color="0.8", lw=0.7)
-            ax.axvline(0, color="0.8", lw=0.7)
-            ax.set_xlim(-1.1, 1.1)
-            ax.set_ylim(-1.1, 1.1)
-            ax.set_aspect("equal")
-            ax.set_xticks([])
-            ax.set_yticks([])
+            axis_panel(ax)
             if r == 0:
                 ax.set_title(_PLANE_VIEW[p][0], fontsize=9)
             if c == 0:
