@@ -530,8 +530,8 @@ def read_scale_setup(path: str | os.PathLike[str]):
     apply where a value is absent (time range ``-1 -1``: the first frame;
     preserve_mass_distribution false; mass -1: keep the model's mass).
     """
-    from footms.leg.scale import (ManualScale, MarkerPlacerSettings, Measurement,
-                                  ModelScalerSettings, ScaleSetup)
+    from footms.leg.scale_setup import (ManualScale, MarkerPlacerSettings, Measurement,
+                                        ModelScalerSettings, ScaleSetup)
 
     p = Path(path).resolve()
     el = find_tool_element(p, "ScaleTool")

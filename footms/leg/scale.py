@@ -64,6 +64,10 @@ propagates NaN and drops the marker from the IK). A unit factor leaves a
 function unwrapped (OpenSim wraps it in a MultiplierFunction with scale 1:
 the same numbers).
 
+The settings and their YAML live in :mod:`footms.leg.scale_setup`, marker-set
+files in :mod:`footms.io.marker_set`, Simbody's L-BFGS in
+:mod:`footms.kinematics.lbfgs`; they are re-exported here.
+
 Units: SI (m, kg, rad) throughout; experimental marker data in metres (the
 TRC reader converts).
 """
@@ -71,20 +75,23 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import warnings
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Optional, Sequence
+from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
 from footms.io.errors import FootmsInputError
-from footms.io.setup_xml import IKCoordinateTask, IKMarkerTask, read_yaml_section
+from footms.io.setup_xml import IKCoordinateTask
 from footms.io.trc import MarkerTrial
 from footms.model import Marker, Model, MovingPathPoint
 from footms.model.functions import LinearFunction, MultiplierFunction
+from footms.io.marker_set import read_marker_set, update_marker_set
+from footms.kinematics.lbfgs import SIMTK_SIGNIFICANT, simbody_lbfgs
+from footms.leg.scale_setup import (ManualScale, MarkerPlacerSettings, Measurement, ModelScalerSettings,
+                                    ScaleSetup, SCALING_ORDER, axes_index, load_scale_setup, read_scale_config,
+                                    scale_setup_from_mapping)
 
 __all__ = [
     "Measurement",
@@ -123,8 +130,6 @@ FOOT_SEGMENTS = ("talus", "calcaneus", "midfoot", "forefoot", "toes")
 #: segments that only the personalized foot has (they mark a side as personalized)
 _FOOT_MARKERS = ("calcaneus", "midfoot", "forefoot")
 _UNITY = np.ones(3)
-#: SimTK's default tolerance of isNumericallyEqual for doubles (Eps^(7/8))
-_SIGNIFICANT = np.finfo(float).eps ** 0.875
 #: muscle types whose extendPostScale rescales fibre and tendon lengths
 _POSTSCALE_MUSCLES = (
     "Thelen2003Muscle",
@@ -134,123 +139,10 @@ _POSTSCALE_MUSCLES = (
     "Delp1990Muscle_Deprecated",
     "DeGrooteFregly2016Muscle",
 )
-_SCALING_ORDER = {"measurements": "measurements", "manualscale": "manualScale",
-                  "manual_scale": "manualScale", "manual": "manualScale"}
 
 
 class ScaleWarning(UserWarning):
     """A recoverable problem while scaling (unused measurement, moved markers, ...)."""
-
-
-# ----------------------------------------------------------------- settings
-@dataclass
-class Measurement:
-    """A ``Measurement``: marker pairs whose distance ratio scales body axes.
-
-    ``body_scales`` maps a body to the axes it is scaled along (a string of
-    ``X``, ``Y``, ``Z``, e.g. ``"XYZ"``).
-    """
-
-    name: str
-    marker_pairs: list[tuple[str, str]] = field(default_factory=list)
-    body_scales: dict[str, str] = field(default_factory=dict)
-    apply: bool = True
-
-
-@dataclass
-class ManualScale:
-    """A ``Scale`` of the ModelScaler's ScaleSet: factors (3,) for ``body``."""
-
-    body: str
-    factors: np.ndarray = field(default_factory=lambda: np.ones(3))
-    apply: bool = True
-
-    def __post_init__(self) -> None:
-        self.factors = np.asarray(self.factors, dtype=float).reshape(3)
-
-
-@dataclass
-class ModelScalerSettings:
-    """Settings of OpenSim's ``ModelScaler`` (file paths absolute or ``None``).
-
-    ``time_range`` is in s; OpenSim's default ``(-1, -1)`` selects the first
-    frame. ``scaling_order`` holds ``'measurements'`` and ``'manualScale'``.
-    """
-
-    apply: bool = True
-    scaling_order: list[str] = field(default_factory=lambda: ["measurements"])
-    measurements: list[Measurement] = field(default_factory=list)
-    manual_scales: list[ManualScale] = field(default_factory=list)
-    marker_file: Optional[Path] = None
-    time_range: tuple[float, float] = (-1.0, -1.0)
-    preserve_mass_distribution: bool = False
-    output_model_file: Optional[Path] = None
-    output_scale_file: Optional[Path] = None
-
-
-@dataclass
-class MarkerPlacerSettings:
-    """Settings of OpenSim's ``MarkerPlacer``.
-
-    ``tasks`` are :class:`~footms.io.setup_xml.IKMarkerTask` and
-    :class:`~footms.io.setup_xml.IKCoordinateTask` (weights dimensionless,
-    coordinate values SI). ``max_marker_movement`` is in the units of the
-    marker file (OpenSim's convention; negative: no check, only a warning
-    is ever given).
-
-    ``solver``: ``'opensim'`` finds the static pose as OpenSim's
-    AssemblySolver does (Simbody's L-BFGS from the default pose, stopped at
-    ``accuracy``, 1e-4 in the MarkerPlacer), which reproduces OpenSim's
-    placed markers; ``'exact'`` solves the same objective to convergence
-    (Levenberg-Marquardt of :class:`footms.analyses.ik.IKSolver`). OpenSim
-    stops early on this ill-conditioned problem: on Gait2392/subject01 the
-    two poses differ by up to 0.6 deg (lumbar) and the placed markers by up
-    to 8 mm.
-    """
-
-    apply: bool = True
-    tasks: list = field(default_factory=list)
-    marker_file: Optional[Path] = None
-    coordinate_file: Optional[Path] = None
-    time_range: tuple[float, float] = (-1.0, -1.0)
-    output_motion_file: Optional[Path] = None
-    output_model_file: Optional[Path] = None
-    output_marker_file: Optional[Path] = None
-    max_marker_movement: float = -1.0
-    move_model_markers: bool = True
-    solver: str = "opensim"
-    accuracy: float = 1e-4
-
-    @property
-    def marker_tasks(self) -> list[IKMarkerTask]:
-        return [t for t in self.tasks if isinstance(t, IKMarkerTask)]
-
-    @property
-    def coordinate_tasks(self) -> list[IKCoordinateTask]:
-        return [t for t in self.tasks if isinstance(t, IKCoordinateTask)]
-
-
-@dataclass
-class ScaleSetup:
-    """A Scale Tool setup (OpenSim XML or footms YAML).
-
-    ``mass`` in kg (``<= 0``: keep the model's total mass), ``height`` in mm
-    and ``age`` in years are OpenSim's (informational except mass).
-    ``exclude_bodies``: bodies kept at factor 1; ``None`` means the default
-    (:func:`personalized_foot_bodies`).
-    """
-
-    name: str = "scaled"
-    mass: float = -1.0
-    height: float = -1.0
-    age: float = -1.0
-    notes: str = ""
-    model_file: Optional[Path] = None
-    marker_set_file: Optional[Path] = None
-    scaler: Optional[ModelScalerSettings] = field(default_factory=ModelScalerSettings)
-    placer: Optional[MarkerPlacerSettings] = field(default_factory=MarkerPlacerSettings)
-    exclude_bodies: Optional[list[str]] = None
-    source: Optional[Path] = None
 
 
 # ------------------------------------------------------------------ results
@@ -330,83 +222,6 @@ class ScaleResult:
     mass_before: float
     mass_after: float
     excluded: list[str]
-
-
-# -------------------------------------------------------------- marker set
-def _child_text(el: ET.Element, tag: str) -> Optional[str]:
-    c = el.find(tag)
-    if c is None or c.text is None:
-        return None
-    return c.text.strip()
-
-
-def _body_from_socket(text: str) -> str:
-    s = text.strip()
-    if s in ("/ground", "ground", "../ground"):
-        return "ground"
-    if s.startswith("/bodyset/"):
-        return s[len("/bodyset/"):]
-    return s.split("/")[-1]
-
-
-def read_marker_set(path: str | os.PathLike[str]) -> dict[str, Marker]:
-    """Markers of an OpenSim ``MarkerSet`` file (3.x ``<body>`` or 4.x ``socket_parent_frame``).
-
-    Returns ``{name: Marker}`` in file order (locations in m, in the body frame).
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FootmsInputError(f"{p}: marker set file not found; check marker_set_file")
-    try:
-        root = ET.parse(p).getroot()
-    except ET.ParseError as e:
-        raise FootmsInputError(f"{p}: not valid XML ({e}); fix the file") from None
-    mset = root if root.tag == "MarkerSet" else root.find(".//MarkerSet")
-    if mset is None:
-        raise FootmsInputError(f"{p}: no <MarkerSet> element; give an OpenSim marker set file")
-    objs = mset.find("objects")
-    out: dict[str, Marker] = {}
-    for el in (list(objs) if objs is not None else []):
-        if el.tag != "Marker":
-            continue
-        name = el.get("name", "")
-        where = f"{p}: <Marker name={name!r}>"
-        body = _child_text(el, "socket_parent_frame") or _child_text(el, "body")
-        if not body:
-            raise FootmsInputError(f"{where} has no <body> or <socket_parent_frame>; add the body")
-        loc = _child_text(el, "location") or "0 0 0"
-        try:
-            xyz = [float(v) for v in loc.split()]
-        except ValueError:
-            raise FootmsInputError(f"{where}: <location> {loc!r} is not three numbers") from None
-        if len(xyz) != 3:
-            raise FootmsInputError(f"{where}: <location> {loc!r} is not three numbers")
-        fixed = (_child_text(el, "fixed") or "false").lower() in ("true", "1", "yes")
-        out[name] = Marker(name=name, body=_body_from_socket(body), location=np.array(xyz), fixed=fixed)
-    return out
-
-
-def update_marker_set(model: Model, markers: Mapping[str, Marker] | Iterable[Marker]) -> Model:
-    """A copy of ``model`` with ``markers`` merged in as ``Model::updateMarkerSet`` does.
-
-    A model marker with the same name is removed and the new one appended;
-    markers of the model not in ``markers`` stay. Each new marker's body
-    must exist in the model.
-    """
-    new = list(markers.values()) if isinstance(markers, Mapping) else list(markers)
-    out = model.copy()
-    known = set(out.bodies) | {"ground"}
-    bad = [f"{m.name} (body {m.body})" for m in new if m.body not in known]
-    if bad:
-        raise FootmsInputError(
-            f"marker set: markers on bodies the model '{model.name}' does not have: "
-            + ", ".join(bad) + "; fix the marker set or the model"
-        )
-    for m in new:
-        out.markers.pop(m.name, None)
-        out.markers[m.name] = Marker(name=m.name, body=m.body, location=np.array(m.location, float),
-                                     fixed=bool(m.fixed))
-    return out
 
 
 # ----------------------------------------------------------- feet excluded
@@ -503,13 +318,6 @@ def measurement_scale_factor(
     return res
 
 
-def _axes_index(axes: str, where: str) -> list[int]:
-    out = []
-    for ch in re.sub(r"[\s,]", "", str(axes)).upper():
-        if ch not in "XYZ":
-            raise FootmsInputError(f"{where}: axes {axes!r} must be letters X, Y, Z")
-        out.append("XYZ".index(ch))
-    return out
 
 
 def compute_scale_factors(
@@ -532,7 +340,7 @@ def compute_scale_factors(
     sources = {b: "unscaled" for b in factors}
     results: list[MeasurementResult] = []
     for step in settings.scaling_order:
-        kind = _SCALING_ORDER.get(str(step).replace(" ", "").lower())
+        kind = SCALING_ORDER.get(str(step).replace(" ", "").lower())
         if kind is None:
             raise FootmsInputError(
                 f"scaling_order: {step!r} is not 'measurements' or 'manualScale'; fix the setup")
@@ -558,7 +366,7 @@ def compute_scale_factors(
                                       f"'{body}' (ignored)", ScaleWarning, stacklevel=2)
                         continue
                     f = factors[body].copy()
-                    f[_axes_index(axes, f"measurement '{meas.name}' body '{body}'")] = r.factor
+                    f[axes_index(axes, f"measurement '{meas.name}' body '{body}'")] = r.factor
                     factors[body] = f
                     sources[body] = f"measurement:{meas.name}"
         else:
@@ -589,7 +397,7 @@ def _inertia_vector(M: np.ndarray) -> np.ndarray:
 
 
 def _numerically_equal(a: float, b: float) -> bool:
-    return abs(a - b) <= max(abs(a), abs(b), 1.0) * _SIGNIFICANT
+    return abs(a - b) <= max(abs(a), abs(b), 1.0) * SIMTK_SIGNIFICANT
 
 
 def scale_inertia(inertia: Sequence[float], mass: float, factors: Sequence[float],
@@ -814,230 +622,6 @@ def _coordinate_references(tasks: Sequence[IKCoordinateTask], model: Model, t0: 
     return out
 
 
-# ---- Simbody's assembler: L-BFGS (Nocedal 1990, More-Thuente line search) as
-# SimTK::LBFGSOptimizer runs it, with Simbody's scaled convergence test.
-_LS_FTOL, _LS_GTOL, _LS_STPMIN, _LS_STPMAX, _LS_MAXFEV = 1e-4, 0.9, 1e-20, 1e20, 20
-_F066 = float(np.float32(0.66))  # the C code's ``.66f``
-
-
-class _LineSearchFailed(RuntimeError):
-    def __init__(self, info: int):
-        super().__init__(f"line search stopped (info {info})")
-        self.info = info
-
-
-def _cstep(stx, fx, dx, sty, fy, dy, stp, fp, dp, brackt, stpmin, stpmax):
-    """One safeguarded step of More and Thuente's line search (``mcstep``)."""
-    if (brackt and (stp <= min(stx, sty) or stp >= max(stx, sty))) or dx * (stp - stx) >= 0.0 \
-            or stpmax < stpmin:
-        return stx, fx, dx, sty, fy, dy, stp, brackt, 9
-    sgnd = dp * (dx / abs(dx))
-    if fp > fx:
-        info, bound = 1, True
-        theta = (fx - fp) * 3 / (stp - stx) + dx + dp
-        s = max(abs(theta), abs(dx), abs(dp))
-        gamma = s * math.sqrt((theta / s) ** 2 - dx / s * (dp / s))
-        if stp < stx:
-            gamma = -gamma
-        p = gamma - dx + theta
-        q = gamma - dx + gamma + dp
-        stpc = stx + p / q * (stp - stx)
-        stpq = stx + dx / ((fx - fp) / (stp - stx) + dx) / 2 * (stp - stx)
-        stpf = stpc if abs(stpc - stx) < abs(stpq - stx) else stpc + (stpq - stpc) / 2
-        brackt = True
-    elif sgnd < 0.0:
-        info, bound = 2, False
-        theta = (fx - fp) * 3 / (stp - stx) + dx + dp
-        s = max(abs(theta), abs(dx), abs(dp))
-        gamma = s * math.sqrt((theta / s) ** 2 - dx / s * (dp / s))
-        if stp > stx:
-            gamma = -gamma
-        p = gamma - dp + theta
-        q = gamma - dp + gamma + dx
-        stpc = stp + p / q * (stx - stp)
-        stpq = stp + dp / (dp - dx) * (stx - stp)
-        stpf = stpc if abs(stpc - stp) > abs(stpq - stp) else stpq
-        brackt = True
-    elif abs(dp) < abs(dx):
-        info, bound = 3, True
-        theta = (fx - fp) * 3 / (stp - stx) + dx + dp
-        s = max(abs(theta), abs(dx), abs(dp))
-        gamma = s * math.sqrt(max(0.0, (theta / s) ** 2 - dx / s * (dp / s)))
-        if stp > stx:
-            gamma = -gamma
-        p = gamma - dp + theta
-        q = gamma + (dx - dp) + gamma
-        r = p / q
-        if r < 0.0 and gamma != 0.0:
-            stpc = stp + r * (stx - stp)
-        elif stp > stx:
-            stpc = stpmax
-        else:
-            stpc = stpmin
-        stpq = stp + dp / (dp - dx) * (stx - stp)
-        if brackt:
-            stpf = stpc if abs(stp - stpc) < abs(stp - stpq) else stpq
-        else:
-            stpf = stpc if abs(stp - stpc) > abs(stp - stpq) else stpq
-    else:
-        info, bound = 4, False
-        if brackt:
-            theta = (fp - fy) * 3 / (sty - stp) + dy + dp
-            s = max(abs(theta), abs(dy), abs(dp))
-            gamma = s * math.sqrt((theta / s) ** 2 - dy / s * (dp / s))
-            if stp > sty:
-                gamma = -gamma
-            p = gamma - dp + theta
-            q = gamma - dp + gamma + dy
-            stpf = stp + p / q * (sty - stp)
-        elif stp > stx:
-            stpf = stpmax
-        else:
-            stpf = stpmin
-    if fp > fx:
-        sty, fy, dy = stp, fp, dp
-    else:
-        if sgnd < 0.0:
-            sty, fy, dy = stx, fx, dx
-        stx, fx, dx = stp, fp, dp
-    stp = max(stpmin, min(stpmax, stpf))
-    if brackt and bound:
-        lim = stx + (sty - stx) * _F066
-        stp = min(lim, stp) if sty > stx else max(lim, stp)
-    return stx, fx, dx, sty, fy, dy, stp, brackt, info
-
-
-def _line_search(fg, x, f, g, s, stp, xtol):
-    """More-Thuente search along ``s`` (``mcsrch``); returns (x, f, g, stp).
-
-    Raises :class:`_LineSearchFailed` (carrying the last trial point in
-    its ``state``) when the search ends without the strong Wolfe conditions.
-    """
-    dginit = float(g @ s)
-    if dginit >= 0.0:
-        err = _LineSearchFailed(8)
-        err.state = (x, f, g)
-        raise err
-    brackt, stage1, nfev, infoc = False, True, 0, 1
-    finit, dgtest = f, _LS_FTOL * dginit
-    width = _LS_STPMAX - _LS_STPMIN
-    width1 = 2 * width
-    wa = x.copy()
-    stx, fx, dgx = 0.0, finit, dginit
-    sty, fy, dgy = 0.0, finit, dginit
-    while True:
-        if brackt:
-            stmin, stmax = min(stx, sty), max(stx, sty)
-        else:
-            stmin, stmax = stx, stp + 4.0 * (stp - stx)
-        stp = min(max(stp, _LS_STPMIN), _LS_STPMAX)
-        if (brackt and (stp <= stmin or stp >= stmax)) or nfev >= _LS_MAXFEV - 1 or infoc == 0 \
-                or (brackt and stmax - stmin <= xtol * stmax):
-            stp = stx
-        x = wa + stp * s
-        f, g = fg(x)
-        nfev += 1
-        dg = float(g @ s)
-        ftest1 = finit + stp * dgtest
-        info = 0
-        if (brackt and (stp <= stmin or stp >= stmax)) or infoc == 0:
-            info = 6
-        if stp == _LS_STPMAX and f <= ftest1 and dg <= dgtest:
-            info = 5
-        if stp == _LS_STPMIN and (f > ftest1 or dg >= dgtest):
-            info = 4
-        if nfev >= _LS_MAXFEV:
-            info = 3
-        if brackt and stmax - stmin <= xtol * stmax:
-            info = 2
-        if f <= ftest1 and abs(dg) <= _LS_GTOL * (-dginit):
-            info = 1
-        if info == 1:
-            return x, f, g, stp
-        if info != 0:
-            err = _LineSearchFailed(info)
-            err.state = (x, f, g)
-            raise err
-        if stage1 and f <= ftest1 and dg >= min(_LS_FTOL, _LS_GTOL) * dginit:
-            stage1 = False
-        if stage1 and f <= fx and f > ftest1:
-            fm, fxm, fym = f - stp * dgtest, fx - stx * dgtest, fy - sty * dgtest
-            dgm, dgxm, dgym = dg - dgtest, dgx - dgtest, dgy - dgtest
-            stx, fxm, dgxm, sty, fym, dgym, stp, brackt, infoc = _cstep(
-                stx, fxm, dgxm, sty, fym, dgym, stp, fm, dgm, brackt, stmin, stmax)
-            fx, fy = fxm + stx * dgtest, fym + sty * dgtest
-            dgx, dgy = dgxm + dgtest, dgym + dgtest
-        else:
-            stx, fx, dgx, sty, fy, dgy, stp, brackt, infoc = _cstep(
-                stx, fx, dgx, sty, fy, dgy, stp, f, dg, brackt, stmin, stmax)
-        if brackt:
-            if abs(sty - stx) >= 0.66 * width1:
-                stp = stx + (sty - stx) / 2
-            width1 = width
-            width = abs(sty - stx)
-
-
-def simbody_lbfgs(fg, x0, accuracy: float = 1e-4, history: int = 50,
-                  max_iterations: int = 3000) -> tuple[np.ndarray, int, bool]:
-    """Minimise ``f`` from ``x0`` as Simbody's ``Assembler`` does (L-BFGS).
-
-    ``fg(x) -> (f, grad)``. This is SimTK's LBFGSOptimizer: Nocedal's
-    L-BFGS with ``history`` corrections, first step ``1/|g|``, the
-    More-Thuente line search (ftol 1e-4, gtol 0.9), and Simbody's
-    convergence test ``max_i |g_i| max(1, |x_i|) / max(0.1, |f|) <= accuracy``.
-    A failed line search ends the search at its last trial point (the
-    Assembler keeps it). Returns ``(x, iterations, converged)``.
-    """
-    xtol = _SIGNIFICANT
-    x = np.array(x0, dtype=float)
-    f, g = fg(x)
-
-    def done(x, f, g) -> bool:
-        return bool(np.max(np.abs(g) * np.maximum(1.0, np.abs(x))) / max(0.1, abs(f)) <= accuracy) \
-            if x.size else True
-
-    if done(x, f, g):
-        return x, 0, True
-    n, m = x.size, int(history)
-    S, Y = np.zeros((m, n)), np.zeros((m, n))
-    rho, alpha = np.zeros(m), np.zeros(m)
-    S[0] = -g
-    point, npt, it = 0, 0, 0
-    stp1 = 1.0 / math.sqrt(float(g @ g))
-    while it < max_iterations:
-        it += 1
-        if it != 1:
-            bound = min(it - 1, m)
-            ys = float(Y[npt] @ S[npt])
-            yy = float(Y[npt] @ Y[npt])
-            rho[npt] = 1.0 / ys
-            w = -g.copy()
-            cp = point
-            for _ in range(bound):
-                cp = cp - 1 if cp > 0 else m - 1
-                alpha[cp] = rho[cp] * float(S[cp] @ w)
-                w -= alpha[cp] * Y[cp]
-            w *= ys / yy
-            for _ in range(bound):
-                beta = alpha[cp] - rho[cp] * float(Y[cp] @ w)
-                w += beta * S[cp]
-                cp = cp + 1 if cp < m - 1 else 0
-            S[point] = w
-        g_old = g.copy()
-        try:
-            x, f, g, stp = _line_search(fg, x, f, g, S[point], stp1 if it == 1 else 1.0, xtol)
-        except _LineSearchFailed as e:
-            x, f, g = e.state
-            return x, it, done(x, f, g)
-        npt = point
-        S[npt] *= stp
-        Y[npt] = g - g_old
-        point = point + 1 if point < m - 1 else 0
-        if done(x, f, g):
-            return x, it, True
-    return x, it, False
-
-
 def _opensim_static_ik(km, model: Model, markers: Sequence[str], weights: np.ndarray,
                        tasks: Sequence[tuple[str, float]], obs: np.ndarray, q_ref: np.ndarray,
                        accuracy: float) -> tuple[np.ndarray, int, bool]:
@@ -1238,7 +822,7 @@ def scale_subject(
     sc = setup.scaler
     if sc is not None and sc.apply:
         needs_trial = any(m.apply for m in sc.measurements) and any(
-            _SCALING_ORDER.get(str(s).lower()) == "measurements" for s in sc.scaling_order)
+            SCALING_ORDER.get(str(s).lower()) == "measurements" for s in sc.scaling_order)
         t_scale = trial if trial is not None else (
             _read_trial(sc.marker_file, "ModelScaler") if needs_trial else None)
         factors, sources, measurements = compute_scale_factors(work, sc, t_scale, excluded)
@@ -1293,179 +877,3 @@ def write_scale_outputs(result: ScaleResult, out_model: str | os.PathLike[str],
     if scaled_only is not None:
         written["scaled_only"] = write_osim(result.scaled_model, scaled_only)
     return written
-
-
-# --------------------------------------------------------------------- YAML
-def _path(value: Any, base: Path) -> Optional[Path]:
-    if value is None:
-        return None
-    s = str(value).strip()
-    if s in ("", "Unassigned"):
-        return None
-    p = Path(s)
-    return p if p.is_absolute() else (base / p).resolve()
-
-
-def _time_range(value: Any, where: str, default: tuple[float, float]) -> tuple[float, float]:
-    if value is None:
-        return default
-    try:
-        parts = value.split() if isinstance(value, str) else list(value)
-        t0, t1 = (float(v) for v in parts)
-    except (TypeError, ValueError):
-        raise FootmsInputError(f"{where}: time_range {value!r} must be [start, end] in s") from None
-    return (t0, t1)
-
-
-def _check_keys(cfg: Mapping, known: set[str], where: str) -> None:
-    extra = set(cfg) - known
-    if extra:
-        raise FootmsInputError(f"{where}: unknown key(s) {sorted(extra)}; known keys are "
-                               f"{', '.join(sorted(known))}")
-
-
-def scale_setup_from_mapping(cfg: Mapping[str, Any], base: str | os.PathLike[str] = ".",
-                             where: str = "config") -> ScaleSetup:
-    """A :class:`ScaleSetup` from the ``scale:`` mapping of a footms YAML file.
-
-    ::
-
-        scale:
-          name: subject01
-          mass: 72.6                 # kg
-          height: 1803.4             # mm, informational
-          model_file: gait2392.osim
-          marker_set_file: gait2392_Scale_MarkerSet.xml
-          exclude_bodies: [talus_r]  # default: the personalized foot segments; [] scales all
-          scaler:
-            scaling_order: [measurements, manual_scale]   # default: what is given, in this order
-            marker_file: static.trc
-            time_range: [1, 2]
-            preserve_mass_distribution: true
-            measurements:
-              thigh:
-                marker_pairs: [[R.ASIS, R.Knee.Lat], [L.ASIS, L.Knee.Lat]]
-                bodies: {femur_r: XYZ, femur_l: XYZ}
-            manual_scales: {femur_r: [1.147, 1.147, 1.147], tibia_r: 0.99}
-          placer:
-            marker_file: static.trc
-            time_range: [1, 2]
-            markers: {R.ASIS: 1000, Sternum: 1}
-            coordinates: {subtalar_angle_r: 1000, lumbar_extension: {weight: 1000, value: 0}}
-            max_marker_movement: -1
-            solver: opensim          # or exact (see MarkerPlacerSettings)
-
-    ``markers`` and ``coordinates`` follow the ``ik:`` section
-    (:func:`footms.io.setup_xml.ik_setup_from_mapping`). File names are
-    resolved against ``base``; time ranges default to the whole trial.
-    ``scaler: null`` or ``placer: null`` (or ``apply: false``) skips a step.
-    """
-    from footms.io.setup_xml import ik_setup_from_mapping
-
-    base = Path(base)
-    _check_keys(cfg, {"name", "mass", "height", "age", "notes", "model_file", "marker_set_file",
-                      "exclude_bodies", "scaler", "placer"}, f"{where}: scale")
-    whole = (-math.inf, math.inf)
-    scaler = None
-    sc = cfg.get("scaler", {})
-    if sc is not None:
-        if not isinstance(sc, Mapping):
-            raise FootmsInputError(f"{where}: scale.scaler must be a mapping")
-        _check_keys(sc, {"apply", "scaling_order", "measurements", "manual_scales", "marker_file",
-                         "time_range", "preserve_mass_distribution", "output_model_file",
-                         "output_scale_file"}, f"{where}: scale.scaler")
-        measurements = []
-        for name, m in (sc.get("measurements") or {}).items():
-            w = f"{where}: scale.scaler.measurements.{name}"
-            if not isinstance(m, Mapping):
-                raise FootmsInputError(f"{w} must be a mapping {{marker_pairs, bodies}}")
-            _check_keys(m, {"marker_pairs", "bodies", "apply"}, w)
-            pairs = []
-            for pair in m.get("marker_pairs") or []:
-                pair = pair.split() if isinstance(pair, str) else list(pair)
-                if len(pair) != 2:
-                    raise FootmsInputError(f"{w}: marker pair {pair!r} must name two markers")
-                pairs.append((str(pair[0]), str(pair[1])))
-            bodies = m.get("bodies") or {}
-            if isinstance(bodies, (list, tuple)):
-                bodies = {b: "XYZ" for b in bodies}
-            for b, axes in bodies.items():
-                _axes_index(axes, f"{w}.bodies.{b}")
-            measurements.append(Measurement(str(name), pairs, {str(b): str(a) for b, a in bodies.items()},
-                                             bool(m.get("apply", True))))
-        manual = []
-        for body, val in (sc.get("manual_scales") or {}).items():
-            vals = np.atleast_1d(np.asarray(val, dtype=float))
-            if vals.size == 1:
-                vals = np.repeat(vals, 3)
-            if vals.size != 3:
-                raise FootmsInputError(f"{where}: scale.scaler.manual_scales.{body} must be one or "
-                                       "three factors")
-            manual.append(ManualScale(str(body), vals))
-        order = sc.get("scaling_order")
-        if order is None:
-            order = (["measurements"] if measurements else []) + (["manualScale"] if manual else [])
-        elif isinstance(order, str):
-            order = order.split()
-        for step in order:
-            if _SCALING_ORDER.get(str(step).lower()) is None:
-                raise FootmsInputError(f"{where}: scale.scaler.scaling_order {step!r} is not "
-                                       "'measurements' or 'manual_scale'")
-        scaler = ModelScalerSettings(
-            apply=bool(sc.get("apply", True)),
-            scaling_order=[_SCALING_ORDER[str(s).lower()] for s in order],
-            measurements=measurements, manual_scales=manual,
-            marker_file=_path(sc.get("marker_file"), base),
-            time_range=_time_range(sc.get("time_range"), f"{where}: scale.scaler", whole),
-            preserve_mass_distribution=bool(sc.get("preserve_mass_distribution", True)),
-            output_model_file=_path(sc.get("output_model_file"), base),
-            output_scale_file=_path(sc.get("output_scale_file"), base))
-    placer = None
-    pl = cfg.get("placer", {})
-    if pl is not None:
-        if not isinstance(pl, Mapping):
-            raise FootmsInputError(f"{where}: scale.placer must be a mapping")
-        _check_keys(pl, {"apply", "markers", "coordinates", "marker_file", "coordinate_file",
-                         "time_range", "max_marker_movement", "output_model_file",
-                         "output_motion_file", "output_marker_file", "move_model_markers",
-                         "solver", "accuracy"},
-                    f"{where}: scale.placer")
-        ik = ik_setup_from_mapping({k: pl[k] for k in ("markers", "coordinates") if k in pl},
-                                   base=base, where=f"{where}: scale.placer")
-        placer = MarkerPlacerSettings(
-            apply=bool(pl.get("apply", True)), tasks=list(ik.tasks),
-            marker_file=_path(pl.get("marker_file"), base),
-            coordinate_file=_path(pl.get("coordinate_file"), base),
-            time_range=_time_range(pl.get("time_range"), f"{where}: scale.placer", whole),
-            output_motion_file=_path(pl.get("output_motion_file"), base),
-            output_model_file=_path(pl.get("output_model_file"), base),
-            output_marker_file=_path(pl.get("output_marker_file"), base),
-            max_marker_movement=float(pl.get("max_marker_movement", -1.0)),
-            move_model_markers=bool(pl.get("move_model_markers", True)),
-            solver=str(pl.get("solver", "opensim")),
-            accuracy=float(pl.get("accuracy", 1e-4)))
-    excl = cfg.get("exclude_bodies")
-    return ScaleSetup(
-        name=str(cfg.get("name", "scaled")), mass=float(cfg.get("mass", -1.0)),
-        height=float(cfg.get("height", -1.0)), age=float(cfg.get("age", -1.0)),
-        notes=str(cfg.get("notes", "")), model_file=_path(cfg.get("model_file"), base),
-        marker_set_file=_path(cfg.get("marker_set_file"), base), scaler=scaler, placer=placer,
-        exclude_bodies=None if excl is None else [str(b) for b in excl])
-
-
-def read_scale_config(path: str | os.PathLike[str]) -> ScaleSetup:
-    """Read the ``scale:`` section of a footms YAML config (:func:`scale_setup_from_mapping`)."""
-    p, section = read_yaml_section(path, "scale", "footms.leg.scale")
-    setup = scale_setup_from_mapping(section, base=p.parent, where=str(p))
-    setup.source = p
-    return setup
-
-
-def load_scale_setup(path: str | os.PathLike[str]) -> ScaleSetup:
-    """An OpenSim Scale setup (.xml) or a footms YAML config (.yaml/.yml)."""
-    p = Path(path)
-    if p.suffix.lower() in (".yaml", ".yml"):
-        return read_scale_config(p)
-    from footms.io.setup_xml import read_scale_setup
-
-    return read_scale_setup(p)
