@@ -1,0 +1,261 @@
+"""The per-frame problems of static optimization, and the solvers that solve them.
+
+Every frame ``k`` asks for controls ``x`` (muscle activations, then actuator
+controls) with ``B_k x = tau_k`` (generalized forces of the free coordinates)
+and ``lb <= x <= ub``, minimizing ``sum |x|^p``, with an elastic slack on the
+equalities so an infeasible frame still returns its best fit (reported by
+:func:`footms.analyses.static_optimization.static_optimization`).
+:func:`solve_frames` picks IPOPT (any exponent, batched or per frame with warm
+start) or a CasADi QP plugin (PIQP, qpOASES, OSQP, ProxQP; exponent 2).
+
+Units: controls dimensionless; ``tau`` in N·m (rotational) or N.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import replace
+from typing import TYPE_CHECKING, Optional
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .static_optimization import SOOptions
+
+__all__ = ["CONIC_SOLVERS", "solve_frames"]
+
+#: CasADi QP plugins footms can use for exponent 2
+CONIC_SOLVERS = ("piqp", "qpoases", "osqp", "proxqp")
+_CONIC = CONIC_SOLVERS  # short name used below
+
+
+def _slack_sizes(n: int, nc: int) -> int:
+    return n + 2 * nc
+
+
+def _solve_ipopt_batched(B, tau, lb, ub, opts: SOOptions, x0=None):
+    import casadi as ca
+    import scipy.sparse as sp
+
+    N, nc, n = B.shape
+    m = _slack_sizes(n, nc)
+    mask = np.any(B != 0.0, axis=0)
+    blocks = []
+    for k in range(N):
+        Bk = sp.csr_matrix(np.where(mask, B[k], 0.0))
+        blocks.append(sp.hstack([Bk, sp.eye(nc), -sp.eye(nc)]))
+    A = sp.block_diag(blocks, format="csc")
+    A.sort_indices()
+    Asp = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
+    Adm = ca.DM(Asp, A.data)
+    z = ca.MX.sym("z", N * m)
+    Z = ca.reshape(z, m, N)
+    X = Z[:n, :]
+    S = Z[n:, :]
+    p = opts.exponent
+    cost = ca.sumsqr(X) if p == 2 else ca.sum1(ca.sum2((X ** 2 + 1e-16) ** (p / 2)))
+    f = cost + opts.slack_weight * ca.sum1(ca.sum2(S))
+    g = ca.mtimes(Adm, z)
+    solver = ca.nlpsol("so_batch", "ipopt", {"x": z, "f": f, "g": g}, _ipopt_opts(opts, p))
+    lbz = np.concatenate([lb, np.zeros(2 * nc)])
+    ubz = np.concatenate([ub, np.full(2 * nc, np.inf)])
+    if x0 is None:
+        x0 = _initial_guess(lb, ub)
+    z0 = np.tile(np.concatenate([x0, np.zeros(2 * nc)]), N)
+    sol = solver(x0=z0, lbx=np.tile(lbz, N), ubx=np.tile(ubz, N), lbg=tau.reshape(-1), ubg=tau.reshape(-1))
+    stats = solver.stats()
+    if not stats.get("success", False):
+        raise RuntimeError(f"IPOPT failed on the batched static optimization: {stats.get('return_status')}")
+    Zs = np.asarray(sol["x"]).reshape(N, m)
+    return Zs[:, :n], {"iterations": stats.get("iter_count"), "status": stats.get("return_status")}
+
+
+def _ipopt_opts(opts: SOOptions, p: float) -> dict:
+    o = {
+        "print_time": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": opts.tol,
+        "ipopt.max_iter": opts.max_iter,
+        "ipopt.jac_c_constant": "yes",
+        "ipopt.jac_d_constant": "yes",
+    }
+    if p == 2:
+        o["ipopt.hessian_constant"] = "yes"
+    return o
+
+
+def _initial_guess(lb, ub):
+    x0 = np.clip(np.zeros_like(lb), lb, ub)
+    return x0
+
+
+def _solve_ipopt_frames(B, tau, lb, ub, opts: SOOptions, progress=None, x0=None):
+    import casadi as ca
+
+    N, nc, n = B.shape
+    x = ca.SX.sym("x", n)
+    s = ca.SX.sym("s", 2 * nc)
+    Bp = ca.SX.sym("B", nc, n)
+    tp = ca.SX.sym("tau", nc)
+    p = opts.exponent
+    cost = ca.sumsqr(x) if p == 2 else ca.sum1((x ** 2 + 1e-16) ** (p / 2))
+    f = cost + opts.slack_weight * ca.sum1(s)
+    g = Bp @ x + s[:nc] - s[nc:] - tp
+    io = _ipopt_opts(opts, p)
+    io.pop("ipopt.jac_c_constant")  # the Jacobian changes with the parameters between solves
+    io.pop("ipopt.jac_d_constant")
+    io.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-3,
+               "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6})
+    solver = ca.nlpsol("so_frame", "ipopt",
+                       {"x": ca.vertcat(x, s), "p": ca.vertcat(ca.vec(Bp), tp), "f": f, "g": g}, io)
+    lbz = np.concatenate([lb, np.zeros(2 * nc)])
+    ubz = np.concatenate([ub, np.full(2 * nc, np.inf)])
+    z = np.concatenate([x0 if x0 is not None else _initial_guess(lb, ub), np.zeros(2 * nc)])
+    lam_x = np.zeros_like(z)
+    lam_g = np.zeros(nc)
+    X = np.zeros((N, n))
+    iters = 0
+    for k in range(N):
+        par = np.concatenate([B[k].reshape(-1, order="F"), tau[k]])
+        sol = solver(x0=z, lam_x0=lam_x, lam_g0=lam_g, p=par, lbx=lbz, ubx=ubz, lbg=0.0, ubg=0.0)
+        st = solver.stats()
+        if not st.get("success", False):
+            raise RuntimeError(f"IPOPT failed at frame {k}: {st.get('return_status')}")
+        iters += int(st.get("iter_count", 0))
+        z = np.asarray(sol["x"]).ravel()
+        lam_x = np.asarray(sol["lam_x"]).ravel()
+        lam_g = np.asarray(sol["lam_g"]).ravel()
+        X[k] = z[:n]
+        if progress is not None:
+            progress("solve", k + 1, N)
+    return X, {"iterations": iters, "status": "Solve_Succeeded"}
+
+
+def _conic_opts(plugin: str, opts: SOOptions) -> dict:
+    if plugin == "piqp":
+        t = max(opts.tol, 1e-12)
+        return {"piqp": {"eps_abs": t, "eps_rel": t, "eps_duality_gap_abs": t * 1e-2,
+                         "eps_duality_gap_rel": t * 1e-2}, "error_on_fail": False}
+    if plugin == "qpoases":
+        return {"printLevel": "none", "error_on_fail": False}
+    if plugin == "osqp":
+        return {"osqp": {"verbose": False, "eps_abs": max(opts.tol, 1e-9), "eps_rel": max(opts.tol, 1e-9),
+                         "max_iter": 200000, "polish": True}, "error_on_fail": False}
+    if plugin == "proxqp":
+        return {"proxqp": {"eps_abs": max(opts.tol, 1e-9)}, "error_on_fail": False}
+    return {"error_on_fail": False}
+
+
+def _qp_matrices(B_frames, mask, nc, n):
+    import scipy.sparse as sp
+
+    blocks = [sp.hstack([sp.csr_matrix(np.where(mask, Bk, 0.0)), sp.eye(nc), -sp.eye(nc)])
+              for Bk in B_frames]
+    return sp.block_diag(blocks, format="csc")
+
+
+def _to_dm(A):
+    import casadi as ca
+
+    A = A.tocsc()
+    A.sort_indices()
+    sp_ = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
+    return ca.DM(sp_, A.data)
+
+
+def _solve_conic(B, tau, lb, ub, opts: SOOptions, plugin: str, batch: bool, progress=None):
+    import casadi as ca
+    import scipy.sparse as sp
+
+    if opts.exponent != 2:
+        raise ValueError(f"solver {plugin!r} solves quadratic costs only; use solver='ipopt' "
+                         f"for activation exponent {opts.exponent}")
+    N, nc, n = B.shape
+    m = _slack_sizes(n, nc)
+    mask = np.any(B != 0.0, axis=0)
+    gk = np.concatenate([np.zeros(n), np.full(2 * nc, opts.slack_weight)])
+    hk = sp.diags(np.concatenate([np.full(n, 2.0), np.zeros(2 * nc)]))
+    lbz = np.concatenate([lb, np.zeros(2 * nc)])
+    ubz = np.concatenate([ub, np.full(2 * nc, np.inf)])
+    if batch:
+        A = _qp_matrices(list(B), mask, nc, n)
+        H = sp.block_diag([hk] * N, format="csc")
+        Hd, Ad = _to_dm(H), _to_dm(A)
+        solver = ca.conic("so_qp", plugin, {"h": Hd.sparsity(), "a": Ad.sparsity()}, _conic_opts(plugin, opts))
+        sol = solver(h=Hd, a=Ad, g=np.tile(gk, N), lbx=np.tile(lbz, N), ubx=np.tile(ubz, N),
+                     lba=tau.reshape(-1), uba=tau.reshape(-1))
+        st = solver.stats()
+        if not st.get("success", True):
+            raise RuntimeError(f"{plugin} failed on the batched static optimization: {st.get('return_status')}")
+        Z = np.asarray(sol["x"]).reshape(N, m)
+        if progress is not None:
+            progress("solve", N, N)
+        return Z[:, :n], {"status": str(st.get("return_status", "")), "iterations": st.get("iter_count")}
+    Hd = _to_dm(hk.tocsc())
+    Asp = ca.Sparsity.dense(nc, m)
+    solver = ca.conic("so_qp", plugin, {"h": Hd.sparsity(), "a": Asp}, _conic_opts(plugin, opts))
+    X = np.zeros((N, n))
+    z = np.concatenate([_initial_guess(lb, ub), np.zeros(2 * nc)])
+    eye = np.eye(nc)
+    for k in range(N):
+        Ak = ca.DM(np.hstack([B[k], eye, -eye]))
+        sol = solver(h=Hd, a=Ak, g=gk, lbx=lbz, ubx=ubz, lba=tau[k], uba=tau[k], x0=z)
+        st = solver.stats()
+        if not st.get("success", True):
+            raise RuntimeError(f"{plugin} failed at frame {k}: {st.get('return_status')}")
+        z = np.asarray(sol["x"]).ravel()
+        X[k] = z[:n]
+        if progress is not None:
+            progress("solve", k + 1, N)
+    return X, {"status": "ok", "iterations": None}
+
+
+def solve_frames(B, tau, lb, ub, options: Optional[SOOptions] = None, progress=None):
+    """Solve ``min sum |x|^p  s.t.  B_k x = tau_k, lb <= x <= ub`` for every frame k.
+
+    Parameters
+    ----------
+    B : array (N, n_constraints, n_controls)
+        Generalized force (N·m or N) per unit control.
+    tau : array (N, n_constraints)
+        Required generalized forces.
+    lb, ub : array (n_controls,)
+        Control bounds.
+    options : SOOptions
+
+    Returns
+    -------
+    X : ndarray (N, n_controls)
+    info : dict
+        Solver name, status, iterations, seconds.
+    """
+    opts = options or SOOptions()
+    B = np.asarray(B, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    lb = np.asarray(lb, dtype=float)
+    ub = np.asarray(ub, dtype=float)
+    if B.ndim != 3 or tau.shape != B.shape[:2] or lb.shape != (B.shape[2],) or ub.shape != lb.shape:
+        raise ValueError(f"shapes: B {B.shape}, tau {tau.shape}, lb {lb.shape}, ub {ub.shape}")
+    solver = opts.solver.lower()
+    if solver == "auto":
+        solver = "piqp" if opts.exponent == 2 else "ipopt"
+    batch = opts.batch and solver != "qpoases"  # qpOASES is dense: frame by frame
+    opts = replace(opts, batch=batch)
+    tic = _time.perf_counter()
+    if B.shape[0] == 0:
+        return np.zeros((0, B.shape[2])), {"solver": solver, "seconds": 0.0}
+    if solver == "ipopt":
+        if opts.batch:
+            X, info = _solve_ipopt_batched(B, tau, lb, ub, opts)
+            if progress is not None:
+                progress("solve", B.shape[0], B.shape[0])
+        else:
+            X, info = _solve_ipopt_frames(B, tau, lb, ub, opts, progress)
+    elif solver in _CONIC:
+        X, info = _solve_conic(B, tau, lb, ub, opts, solver, opts.batch, progress)
+    else:
+        raise ValueError(f"unknown solver {opts.solver!r}; use 'auto', 'ipopt' or one of {', '.join(_CONIC)}")
+    X = np.clip(X, lb, ub)  # remove interior-point round-off outside the bounds (~1e-9)
+    info.update(solver=f"{solver} ({'batched' if opts.batch else 'per frame'})",
+                seconds=_time.perf_counter() - tic)
+    return X, info
