@@ -4,7 +4,7 @@
 # Units: SI unless the key says otherwise (_deg, _mm, _hz).
 
 version: 1  # config format version
-stages: [build-foot, attach, torsion, axes, moment-arms, scale, ik, id, so]  # stages to run, in pipeline order (a stage whose module is not installed is skipped with a note)
+stages: [build-foot, attach, torsion, axes, export, moment-arms, scale, ik, pgrf, id, so]  # stages to run, in pipeline order (a stage whose module is not installed is skipped with a note)
 
 # `footms build-foot`: the five-segment foot from meshes + landmarks (thesis 2.3.1-2.3.3); an option
 # written in subject.yaml wins for that subject
@@ -43,6 +43,11 @@ torsion:
 axes:
   joints: [talocrural, subtalar, chopart, lisfranc, mtp]  # joints reported
   png: true  # write the three-plane figure
+
+# `footms export`: the complete model (<id>.osim + Geometry/) for the OpenSim GUI, from the torsion
+# stage (else attach)
+export:
+  mesh_folders: []  # extra folders searched for the generic meshes (e.g. opensim-models/Geometry), relative to the subject folder; the subject's phalanx_template and the generic model's folder are always searched
 
 # `footms axes` moment arms: the extrinsic foot muscles about the hindfoot joints, normalized by
 # tibia length (knee - malleoli markers of the static trial; thesis 2.5.2, Figures 3.3-3.5)
@@ -106,10 +111,22 @@ ik:
   # fill marker gaps up to max_frames (0: none, as OpenSim); method cubic or linear
   gap_fill: {max_frames: 0, method: cubic}
 
+# `footms pgrf`: the scanned foot's plate GRF of each walking trial split into partial loads on
+# calcaneus, midfoot, forefoot and toes (seed 001 Appendix C); id and so then use them (the other
+# foot's load stays on its calcn). The loads are low-passed here, so id does not filter them again
+pgrf:
+  method: auto  # pressure: Appendix C decomposition of the trial's pressure recording; kinematic: the whole load on the segment under the COP, boundaries from the model's AFM virtual markers by forward kinematics of the IK motion; auto: pressure when the trial has a recording, else kinematic; none: no split (id/so apply the plate GRF to calcaneus) [auto | pressure | kinematic | none]
+  grf_cutoff_hz: 6.0  # plate GRF low-pass (Butterworth, forward and backward), Hz; 0: none (thesis Appendix C: 6 Hz)
+  grf_filter_order: 2  # GRF Butterworth order (single pass)
+  threshold_n: 20.0  # contact threshold on the plate's normal force, N
+  transition_mm: 10.0  # kinematic method: width of the linear blend across a boundary, mm
+  sync: contact  # pressure method: put the recording on the lab clock by matching contact and toe-off with the plate (contact) or keep the file's start time (none) [contact | none]
+  png: true  # write the partial-force figure of each trial
+
 # `footms id`: inverse dynamics of each walking trial (thesis 2.5.3, Appendix D)
 id:
   lowpass_cutoff_frequency_for_coordinates: 6.0  # coordinate low-pass, Hz (negative: none)
-  grf_cutoff_hz: 6.0  # GRF low-pass (2nd-order Butterworth), Hz (thesis 2.4)
+  grf_cutoff_hz: 6.0  # GRF low-pass (2nd-order Butterworth), Hz (thesis 2.4); not applied to the pgrf stage's loads (filtered there)
   grf_filter_order: 2  # GRF Butterworth order
   time_range: null  # [start, end] s (null: whole trial)
 

@@ -7,7 +7,9 @@
 #
 # TRIALS: both subjects use the static and walking trial of the opensim-models *subject01*
 # (Pipelines/Gait2392_Simbody: subject01_static.trc, subject01_walk1.trc + _grf.xml/.mot, the
-# marker set gait2392_Scale_MarkerSet.xml; body mass 72.6 kg). That is the generic Gait2392
+# marker set gait2392_Scale_MarkerSet.xml; body mass 72.6 kg), read in place; each subject folder has
+# only its own subject01_walk1_grf.xml (the right or left force on the personalized calcaneus, which
+# the pgrf stage splits per foot segment; the other foot's force stays on its calcn). That is the generic Gait2392
 # subject's motion, NOT the motion of the feet's owner: torsion and the tibia length of the moment
 # arms come from subject01's static trial, and scale/ik/id/so describe subject01 walking on these
 # bones. The structural results (build-foot, attach, axes, moment arms) are the feet's own.
@@ -30,7 +32,7 @@ subjects:
 groups:
   reference: right
   compare: [left]
-stages: [build-foot, attach, torsion, axes, moment-arms, scale, ik, id, so]
+stages: [build-foot, attach, torsion, axes, export, moment-arms, scale, ik, pgrf, id, so]
 statistics:
   test: mann-whitney-u
   alternative: two-sided
@@ -58,6 +60,10 @@ overrides:
       time_range: [1.0, 2.0]
   ik:
     time_range: [0.5, 2.5]      # subject01_Setup_IK.xml
+  so:
+    # with the partial loads of the pgrf stage osqp stops at its iteration limit on sub-R; qpOASES
+    # solves the same QP (exponent 2: the same optimum)
+    solver: qpoases
   gait:
     trials: 1                   # subject01 has one walking trial
     heel_marker: .Heel

@@ -21,7 +21,7 @@ from click.testing import CliRunner
 from conftest import GEOMETRY, PIPELINE, REPO, SHARED_DATA, need_shared
 
 CONFIG = REPO / "configs" / "real_feet_study.yaml"
-STAGES = ["build-foot", "attach", "torsion", "axes", "moment-arms", "scale", "ik", "id", "so"]
+STAGES = ["build-foot", "attach", "torsion", "axes", "export", "moment-arms", "scale", "ik", "pgrf", "id", "so"]
 
 
 def _study_copy(tmp: Path, shared=SHARED_DATA) -> Path:

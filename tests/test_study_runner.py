@@ -169,22 +169,41 @@ def test_whole_pipeline_and_a_change_in_the_middle(cohort, tmp_path):
             "so": {"png": False}}
     cfg = _cfg(tmp_path, over)
     r1 = run_subject(sub, cfg)
-    assert r1.ran == ["build-foot", "attach", "torsion", "axes", "moment-arms", "scale", "ik", "id", "so"], \
-        r1.table()
+    assert r1.ran == ["build-foot", "attach", "torsion", "axes", "export", "moment-arms", "scale", "ik", "pgrf",
+                      "id", "so"], r1.table()
     deriv = folder / "derivatives" / "footms" / "sub-05"
     for f in ("attach/sub-05_attached.osim", "torsion/sub-05_torsion.osim", "axes/axes.csv",
               "moment-arms/moment_arms_summary.csv", "scale/sub-05_scaled.osim", "ik/walk1_ik.mot",
-              "ik/ik_stride_mean.csv", "id/walk1_id.sto", "id/id_stride_mean.csv", "so/so_stride_mean.csv"):
+              "ik/ik_stride_mean.csv", "id/walk1_id.sto", "id/id_stride_mean.csv", "so/so_stride_mean.csv",
+              "export/sub-05.osim", "pgrf/walk1_pgrf.xml", "pgrf/walk1_pgrf.mot"):
         assert (deriv / f).is_file(), f
     before = _mtimes(deriv)
     assert run_subject(sub, cfg).ran == []
     assert _mtimes(deriv) == before
     cfg2 = _cfg(tmp_path, {**over, "torsion": {"angle_deg": -10.0}}, "cfg2.yaml")
     r3 = run_subject(sub, cfg2)
-    assert r3.ran == ["torsion", "axes", "moment-arms", "scale", "ik", "id", "so"], r3.table()
+    assert r3.ran == ["torsion", "axes", "export", "moment-arms", "scale", "ik", "pgrf", "id", "so"], r3.table()
     after = _mtimes(deriv)
     assert all(after[k] == before[k] for k in before if k.startswith(("foot/", "attach/")))
     # a setting of ik: ik and the stages using it (id, so) only
     cfg3 = _cfg(tmp_path, {**over, "torsion": {"angle_deg": -10.0}, "ik": {"gap_fill": {"max_frames": 3}}},
                 "cfg3.yaml")
-    assert run_subject(sub, cfg3).ran == ["ik", "id", "so"]
+    assert run_subject(sub, cfg3).ran == ["ik", "pgrf", "id", "so"]
+    # a setting of pgrf: pgrf and the stages using its loads (id, so) only; id and so record it as upstream
+    before = _mtimes(deriv)
+    cfg4 = _cfg(tmp_path, {**over, "torsion": {"angle_deg": -10.0}, "ik": {"gap_fill": {"max_frames": 3}},
+                           "pgrf": {"threshold_n": 30.0}}, "cfg4.yaml")
+    assert run_subject(sub, cfg4).ran == ["pgrf", "id", "so"]
+    after = _mtimes(deriv)
+    assert all(after[k] == before[k] for k in before if not k.startswith(("pgrf/", "id/", "so/")))
+    for stage in ("id", "so"):
+        prov = json.loads((deriv / stage / "provenance.json").read_text())
+        assert "pgrf" in prov["upstream"], stage
+        assert str(deriv / "pgrf" / "walk1_pgrf.xml") in prov["inputs"], stage
+    # without the pgrf stage id and so apply the trial's GRF again (and rerun)
+    cfg5 = _cfg(tmp_path, {**over, "torsion": {"angle_deg": -10.0}, "ik": {"gap_fill": {"max_frames": 3}},
+                           "pgrf": {"method": "none"}}, "cfg5.yaml")
+    r5 = run_subject(sub, cfg5)
+    assert r5.ran == ["id", "so"], r5.table()
+    prov = json.loads((deriv / "id" / "provenance.json").read_text())
+    assert "pgrf" not in prov["upstream"] and str(sub / "walk1_grf.xml") in prov["inputs"]

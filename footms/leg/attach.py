@@ -449,15 +449,17 @@ def export_model(model: Model, out_path, mesh_sources: Mapping[str, object] = No
 
 
 def export_subject(subject_dir, out_dir=None, generic=None, *, mesh_folders: Sequence = (),
-                   **attach_kwargs) -> dict:
+                   model_path=None, foot_options=None, extra_geometry: Sequence = (), **attach_kwargs) -> dict:
     """The complete personalized model of a subject as .osim + Geometry/ (derivatives/.../export/).
 
-    The model is the torsion stage's when written, else the attach stage's,
-    else attached now. Foot meshes come from the subject's bones; the rotated
-    tibia/fibula from the torsion stage's Geometry/; generic meshes from
-    ``mesh_folders`` (and the defaults of :func:`default_mesh_folders`).
-    Meshes not found are listed (the OpenSim GUI also searches its own
-    Geometry folder, which has the standard Gait2392 meshes).
+    The model is ``model_path`` when given, else the torsion stage's when
+    written, else the attach stage's, else attached now. Foot meshes come
+    from the subject's bones (the foot built with ``foot_options``, default
+    the subject's); the rotated tibia/fibula from ``extra_geometry`` and the
+    torsion stage's Geometry/; generic meshes from ``mesh_folders`` (and the
+    defaults of :func:`default_mesh_folders`). Meshes not found are listed
+    (the OpenSim GUI also searches its own Geometry folder, which has the
+    standard Gait2392 meshes).
     """
     from ..foot.build import build_subject_foot
     from ..io.osim import read_osim
@@ -466,10 +468,10 @@ def export_subject(subject_dir, out_dir=None, generic=None, *, mesh_folders: Seq
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         subject = load_subject(subject_dir)
-        foot = build_subject_foot(subject)
+        foot = build_subject_foot(subject, foot_options)
     gen = load_generic(generic)
     notes = []
-    path = latest_model_path(subject_dir, subject.id)
+    path = Path(model_path) if model_path is not None else latest_model_path(subject_dir, subject.id)
     if path is None:
         res = attach_subject(subject_dir, gen, mesh_folders=mesh_folders, **attach_kwargs)
         model = res.model
@@ -486,7 +488,8 @@ def export_subject(subject_dir, out_dir=None, generic=None, *, mesh_folders: Seq
         for label, m in foot.body_meshes(seg):
             sources[foot.mesh_file_name(seg, label)] = (np.asarray(m.vertices), np.asarray(m.faces))
     d = derivatives_dir(subject_dir, subject.id)
-    folders = [d / "torsion" / "Geometry", d / "attach" / "Geometry"] + default_mesh_folders(subject, gen, mesh_folders)
+    folders = ([Path(p) for p in extra_geometry] + [d / "torsion" / "Geometry", d / "attach" / "Geometry"]
+               + default_mesh_folders(subject, gen, mesh_folders))
     target = Path(out_dir) if out_dir is not None else d / "export"
     target.mkdir(parents=True, exist_ok=True)
     out = export_model(model, target / f"{subject.id}.osim", sources, folders)

@@ -3,8 +3,8 @@
 Two kinds of YAML file:
 
 * a **pipeline config** (``configs/default.yaml``): one section per stage
-  (``build_foot``, ``attach``, ``torsion``, ``axes``, ``moment_arms``,
-  ``scale``, ``ik``, ``id``, ``so``) plus ``stages`` and ``gait``. Every
+  (``build_foot``, ``attach``, ``torsion``, ``axes``, ``export``,
+  ``moment_arms``, ``scale``, ``ik``, ``pgrf``, ``id``, ``so``) plus ``stages`` and ``gait``. Every
   option and its default (the thesis value, van den Heuvel 2023) is in
   :data:`PIPELINE_SCHEMA`; ``configs/default.yaml`` is exactly
   :func:`default_config_text` (a test checks it). A config file may give any
@@ -84,7 +84,7 @@ class Opt:
 
 
 #: the pipeline stages in order; a stage runs when its module is installed
-STAGE_ORDER = ("build-foot", "attach", "torsion", "axes", "moment-arms", "scale", "ik", "id", "so")
+STAGE_ORDER = ("build-foot", "attach", "torsion", "axes", "export", "moment-arms", "scale", "ik", "pgrf", "id", "so")
 #: stage -> its config section
 STAGE_SECTIONS = {s: s.replace("-", "_") for s in STAGE_ORDER}
 
@@ -152,6 +152,13 @@ PIPELINE_SCHEMA: dict[str, Any] = {
                       item="choice", choices=["talocrural", "subtalar", "chopart", "lisfranc", "mtp"]),
         "png": Opt("bool", True, "write the three-plane figure"),
     },
+    "export": {
+        "_help": "`footms export`: the complete model (<id>.osim + Geometry/) for the OpenSim GUI, from the torsion "
+                 "stage (else attach)",
+        "mesh_folders": Opt("list", [], "extra folders searched for the generic meshes (e.g. opensim-models/"
+                            "Geometry), relative to the subject folder; the subject's phalanx_template and the generic "
+                            "model's folder are always searched", item="str"),
+    },
     "moment_arms": {
         "_help": "`footms axes` moment arms: the extrinsic foot muscles about the hindfoot joints, normalized by "
                  "tibia length (knee - malleoli markers of the static trial; thesis 2.5.2, Figures 3.3-3.5)",
@@ -202,10 +209,31 @@ PIPELINE_SCHEMA: dict[str, Any] = {
         "gap_fill": Opt("mapping", {"max_frames": 0, "method": "cubic"}, "fill marker gaps up to max_frames "
                         "(0: none, as OpenSim); method cubic or linear"),
     },
+    "pgrf": {
+        "_help": "`footms pgrf`: the scanned foot's plate GRF of each walking trial split into partial loads on "
+                 "calcaneus, midfoot, forefoot and toes (seed 001 Appendix C); id and so then use them (the other "
+                 "foot's load stays on its calcn). The loads are low-passed here, so id does not filter them again",
+        "method": Opt("choice", "auto", "pressure: Appendix C decomposition of the trial's pressure recording; "
+                      "kinematic: the whole load on the segment under the COP, boundaries from the model's AFM "
+                      "virtual markers by forward kinematics of the IK motion; auto: pressure when the trial has a "
+                      "recording, else kinematic; none: no split (id/so apply the plate GRF to calcaneus)",
+                      choices=["auto", "pressure", "kinematic", "none"]),
+        "grf_cutoff_hz": Opt("float", 6.0, "plate GRF low-pass (Butterworth, forward and backward), Hz; 0: none "
+                             "(thesis Appendix C: 6 Hz)", minimum=0.0),
+        "grf_filter_order": Opt("int", 2, "GRF Butterworth order (single pass)", minimum=1, maximum=8),
+        "threshold_n": Opt("float", 20.0, "contact threshold on the plate's normal force, N", minimum=0.0),
+        "transition_mm": Opt("float", 10.0, "kinematic method: width of the linear blend across a boundary, mm",
+                             minimum=0.0),
+        "sync": Opt("choice", "contact", "pressure method: put the recording on the lab clock by matching contact "
+                    "and toe-off with the plate (contact) or keep the file's start time (none)",
+                    choices=["contact", "none"]),
+        "png": Opt("bool", True, "write the partial-force figure of each trial"),
+    },
     "id": {
         "_help": "`footms id`: inverse dynamics of each walking trial (thesis 2.5.3, Appendix D)",
         "lowpass_cutoff_frequency_for_coordinates": Opt("float", 6.0, "coordinate low-pass, Hz (negative: none)"),
-        "grf_cutoff_hz": Opt("float", 6.0, "GRF low-pass (2nd-order Butterworth), Hz (thesis 2.4)", minimum=0.0),
+        "grf_cutoff_hz": Opt("float", 6.0, "GRF low-pass (2nd-order Butterworth), Hz (thesis 2.4); not applied to "
+                             "the pgrf stage's loads (filtered there)", minimum=0.0),
         "grf_filter_order": Opt("int", 2, "GRF Butterworth order", minimum=1, maximum=8),
         "time_range": Opt("range", None, "[start, end] s (null: whole trial)", nullable=True),
     },

@@ -20,10 +20,14 @@ foot, ``sub-L``: left foot) that reference, never copy, the shared files of
   generic Gait2392 subject's motion, not that of the feet's owner: it lets
   the scale, ik, id and so stages run, but their results describe subject01's
   walking on these bones. Body mass 72.6 kg is subject01's (its scale setup).
-  The walking trials are symbolic links in the subject folder (next to their
-  ``<stem>_grf.xml``, whose scanned-side force acts on the personalized
-  ``calcaneus_<s>``, as in the demo cohort); ``markers.xml`` is subject01's marker set with the scanned foot's markers
-  moved onto the personalized foot bodies (:func:`marker_set_xml`).
+  ``subject.yaml`` names the shared walking trial in place, ``{markers:
+  <shared>/subject01_walk1.trc, grf: subject01_walk1_grf.xml}``, with the
+  subject folder's own ``subject01_walk1_grf.xml``: the shared ExternalLoads
+  (its datafile the shared ``subject01_walk1_grf.mot``) with the scanned-side
+  force on the personalized ``calcaneus_<s>`` (as in the demo cohort; the pgrf
+  stage splits it per segment); ``markers.xml`` is subject01's marker set with
+  the scanned foot's markers moved onto the personalized foot bodies
+  (:func:`marker_set_xml`).
 
 The left meshes are the mirror images (z -> -z) of the right ones, so the two
 subjects' axes are mirror images too: with the left foot mirrored to a right
@@ -134,7 +138,8 @@ def _subject_doc(sid: str, side: str, files: dict) -> dict:
     }
     tr = files["trials"]
     if tr:
-        doc["trials"] = {"static": str(tr["static"]), "walking": [Path(p).name for p in tr["walking"]],
+        doc["trials"] = {"static": str(tr["static"]),
+                         "walking": [{"markers": str(p), "grf": f"{Path(p).stem}_grf.xml"} for p in tr["walking"]],
                          "marker_set": "markers.xml"}
     return doc
 
@@ -194,32 +199,25 @@ def marker_set_xml(folder, side: str, shared_marker_set) -> str:
     return "\n".join(out) + "\n"
 
 
-def _link_walking(folder: Path, side: str, walking: Sequence[Path]) -> None:
-    """Each walking trial as symbolic links (``<stem>.trc``, ``<stem>_grf.mot``) to the shared files and
-    its ``<stem>_grf.xml``: the shared ExternalLoads with the scanned side's force applied to the
-    personalized ``calcaneus_<s>`` (Gait2392's ``calcn_<s>`` is not in the personalized model)."""
+def _walking_loads(folder: Path, side: str, walking: Sequence[Path]) -> None:
+    """Each walking trial's ``<stem>_grf.xml`` in the subject folder: the shared ExternalLoads (data: the
+    shared ``<stem>_grf.mot``, referenced in place) with the scanned side's force applied to the personalized
+    ``calcaneus_<s>`` (Gait2392's ``calcn_<s>`` is not in the personalized model). Symbolic links to the
+    shared trial left by older versions of this module are removed."""
     from ..foot.segments import side_suffix
     from ..io.external_loads import format_external_loads, read_external_loads
 
     sfx = side_suffix(side)
     for trc in walking:
         trc = Path(trc)
-        for src in (trc, trc.with_name(f"{trc.stem}_grf.mot")):
-            dst = folder / src.name
-            if dst.is_symlink() and Path(os.readlink(dst)) == src:
-                continue
-            if dst.is_symlink() or dst.exists():
-                dst.unlink()
-            tmp = folder / f".{src.name}.{os.getpid()}.lnk"
-            if tmp.is_symlink() or tmp.exists():
-                tmp.unlink()
-            os.symlink(src, tmp)
-            os.replace(tmp, dst)
+        for old in (folder / trc.name, folder / f"{trc.stem}_grf.mot"):
+            if old.is_symlink():
+                old.unlink()
         loads = read_external_loads(trc.with_name(f"{trc.stem}_grf.xml"), require_datafile=False)
         for f in loads.forces:
             if f.applied_to_body == f"calcn{sfx}":
                 f.applied_to_body = f"calcaneus{sfx}"
-        loads.datafile = folder / f"{trc.stem}_grf.mot"
+        loads.datafile = trc.with_name(f"{trc.stem}_grf.mot")
         _write_if_changed(folder / f"{trc.stem}_grf.xml", format_external_loads(loads, folder))
 
 
@@ -256,7 +254,7 @@ def make_real_feet_subject(folder, side: str, shared=None, *, sid: Optional[str]
             ps, info = propose_subject(folder)
         write_proposals(ps, lm, user_landmarks=info["user_landmarks"], source=sid)
     if trials:
-        _link_walking(folder, side, files["trials"]["walking"])
+        _walking_loads(folder, side, files["trials"]["walking"])
         ms = folder / "markers.xml"
         if changed or not ms.is_file() or ms.stat().st_mtime < lm.stat().st_mtime:
             _write_if_changed(ms, marker_set_xml(folder, side, files["trials"]["marker_set"]))

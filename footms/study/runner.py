@@ -1,7 +1,7 @@
 """Staged per-subject runs: each stage once, again only when its inputs or settings change.
 
 :func:`run_subject` runs the pipeline stages in order (:data:`STAGES`:
-build-foot, attach, torsion, axes, moment-arms, scale, ik, id, so; those
+build-foot, attach, torsion, axes, export, moment-arms, scale, ik, pgrf, id, so; those
 whose implementation is installed), each as a library call, writing
 ``<cohort>/derivatives/footms/<id>/<stage folder>/`` with a
 ``provenance.json`` (:mod:`footms.study.provenance`).
@@ -21,14 +21,24 @@ attach         footms.leg.attach.attach_foot + write_attach_outputs       build-
 torsion        footms.leg.torsion.torsion_subject                         attach
 axes           footms.analyses.structural.foot_joint_axes (the model);    torsion | attach |
                without attach: the axes of foot.yaml                      build-foot
+export         footms.leg.attach.export_subject (<id>.osim + Geometry/)   torsion | attach
 moment-arms    footms.analyses.structural.normalized_moment_arms          torsion | attach
 scale          footms.leg.scale.scale_subject (static trial, markers.xml)  torsion | attach
 ik             footms.analyses.ik.run_ik per walking trial                scale
-id             footms.analyses.inverse_dynamics.inverse_dynamics          scale, ik
-so             footms.analyses.static_optimization.static_optimization    scale, ik
+pgrf           footms.analyses.pgrf.trial_partial_loads per walking trial scale, ik
+id             footms.analyses.inverse_dynamics.inverse_dynamics          scale, ik, [pgrf]
+so             footms.analyses.static_optimization.static_optimization    scale, ik, [pgrf]
 =============  =======================================================  ====================
 
-"a | b": the first of them that is part of the run. ik, id and so also write
+"a | b": the first of them that is part of the run; "[a]": used when it is
+part of the run (ran or unchanged), else not needed. id and so apply the pgrf
+stage's partial loads (``pgrf/<trial>_pgrf.xml``: calcaneus, midfoot,
+forefoot, toes of the scanned foot, the other foot's load on its calcn) when
+pgrf is part of the run, else the trial's own GRF (its ExternalLoads, the
+scanned foot's force on ``calcaneus_<s>``). Walking trials (:func:`walking_trials`)
+are ``.trc`` (GRF: ``<stem>_grf.xml`` + ``<stem>_grf.mot`` next to it) or
+``.c3d`` (its force plates), or mappings ``{markers: walk1.trc, grf:
+walk1_grf.xml, pressure: walk1_pressure.npz}``. ik, id and so also write
 ``<stage>_stride_mean.csv``: the first full stride of each trial (Zeni heel
 strikes of the scanned side), time-normalized and averaged over the trials
 (``gait.trials`` of them). Stage folders are those the stage commands use
@@ -133,6 +143,7 @@ class RunContext:
     trials: dict = field(default_factory=dict)
     _subject: object = None
     chosen: dict = field(default_factory=dict)  # stage -> the upstream stage it uses ("a|b" entries)
+    used: dict = field(default_factory=dict)  # stage -> every upstream stage it uses (optional ones included)
 
     @property
     def subject(self):
@@ -616,56 +627,327 @@ def _write_stride_mean(path: Path, curves: list, columns: list[str], degrees=Non
     write_table(df, path)
 
 
+# ----------------------------------------------------------------- walking trials and their loads
+_PRESSURE_EXT = (".npz", ".h5", ".hdf5", ".csv", ".txt", ".asf")
+
+
+@dataclass
+class WalkingTrial:
+    """One walking trial: markers (.trc/.c3d), its GRF (ExternalLoads .xml + data) and pressure, if any."""
+
+    markers: Path
+    loads: Optional[Path] = None  # ExternalLoads .xml (None: a .c3d's plates, or no GRF)
+    data: Optional[Path] = None  # GRF data (.mot/.sto); None: the ExternalLoads' datafile
+    pressure: Optional[Path] = None
+
+    @property
+    def stem(self) -> str:
+        return self.markers.stem
+
+    @property
+    def is_c3d(self) -> bool:
+        return self.markers.suffix.lower() == ".c3d"
+
+    @property
+    def has_grf(self) -> bool:
+        return self.is_c3d or self.loads is not None
+
+    def files(self) -> list[Path]:
+        """The files this trial reads (hashed by the stages using it)."""
+        out = [self.markers] + [p for p in (self.loads, self.data, self.pressure) if p is not None]
+        if self.loads is not None and self.data is None and self.loads.is_file():
+            from ..io.external_loads import read_external_loads
+
+            try:
+                df = read_external_loads(self.loads, require_datafile=False).datafile
+            except FootmsInputError:
+                df = None
+            if df is not None:
+                out.append(Path(df))
+        return out
+
+
+def _resolve_path(ctx: RunContext, value) -> Path:
+    p = Path(str(value)).expanduser()
+    return p if p.is_absolute() else ctx.subject_dir / p
+
+
+def walking_trials(ctx: RunContext) -> list[WalkingTrial]:
+    """The walking trials (the study's list, else subject.yaml's), ``gait.trials`` of them.
+
+    An entry is a path (``walk1.trc``: GRF ``walk1_grf.xml`` + ``walk1_grf.mot`` next to it when
+    there; ``walk1.c3d``: its force plates) or a mapping ``{markers: walk1.trc, grf: walk1_grf.xml,
+    pressure: walk1_pressure.npz}`` (``grf``: an ExternalLoads .xml, whose datafile holds the data,
+    or a GRF .mot/.sto applied by ``<stem>_grf.xml``; ``file`` is a synonym of ``markers``). A
+    pressure recording is also found as subject.yaml ``trials.pressure: {<stem>: FILE}`` or
+    ``<stem>_pressure.npz`` (.h5, .csv, .txt, .asf) in the subject folder.
+    """
+    val = ctx.trials.get("walking", ctx.subject.trials.get("walking"))
+    if val is None:
+        return []
+    items = val if isinstance(val, list) else [val]
+    pres_map = ctx.subject.trials.get("pressure") if isinstance(ctx.subject.trials.get("pressure"), Mapping) else {}
+    out = []
+    for it in items[: ctx.section("gait")["trials"]]:
+        spec = dict(it) if isinstance(it, Mapping) else {"markers": it}
+        unknown = set(spec) - {"markers", "file", "grf", "pressure"}
+        if unknown:
+            raise FootmsInputError(f"{ctx.subject.yaml_path}: walking trial {it!r}: unknown key(s) "
+                                   f"{', '.join(sorted(unknown))}; use markers, grf, pressure")
+        mk = spec.get("markers") or spec.get("file")
+        if mk is None:
+            raise FootmsInputError(f"{ctx.subject.yaml_path}: walking trial {it!r} names no markers file")
+        markers = _resolve_path(ctx, mk)
+        wt = WalkingTrial(markers)
+        if not wt.is_c3d:
+            xml, mot = markers.with_name(f"{markers.stem}_grf.xml"), markers.with_name(f"{markers.stem}_grf.mot")
+            grf = spec.get("grf")
+            if grf is not None:
+                g = _resolve_path(ctx, grf)
+                if g.suffix.lower() == ".xml":
+                    wt.loads = g
+                else:
+                    wt.loads, wt.data = xml, g
+            else:
+                wt.loads = xml if xml.is_file() else None
+                wt.data = mot if (wt.loads is not None and mot.is_file()) else None
+        elif spec.get("grf") is not None:
+            raise FootmsInputError(f"{ctx.subject.yaml_path}: walking trial {markers.name}: a .c3d carries its "
+                                   "own force plates; give no grf: with it")
+        if spec.get("pressure") is not None:
+            wt.pressure = _resolve_path(ctx, spec["pressure"])
+        elif wt.stem in (pres_map or {}):
+            wt.pressure = _resolve_path(ctx, pres_map[wt.stem])
+        else:
+            wt.pressure = next((p for p in (ctx.subject_dir / f"{wt.stem}_pressure{e}" for e in _PRESSURE_EXT)
+                                if p.is_file()), None)
+        out.append(wt)
+    return out
+
+
+def _trial_loads(wt: WalkingTrial, model, side: str):
+    """(ExternalLoads, data Table) of a trial's GRF, or (None, None); a force on Gait2392's
+    ``calcn_<s>`` goes to the personalized ``calcaneus_<s>`` when the model has no ``calcn_<s>``."""
+    from ..foot.segments import side_suffix
+    from ..io.external_loads import read_external_loads
+    from ..io.storage import read_storage
+
+    if wt.is_c3d:
+        from ..io.trials import load_trial
+
+        tr = load_trial(wt.markers)
+        loads, data = tr.external_loads, tr.grf
+        if loads is None or data is None:
+            return None, None
+    elif wt.loads is None:
+        return None, None
+    else:
+        loads = read_external_loads(wt.loads, require_datafile=wt.data is None)
+        data = read_storage(wt.data if wt.data is not None else loads.datafile)
+    sfx = side_suffix(side)
+    if f"calcn{sfx}" not in model.bodies and f"calcaneus{sfx}" in model.bodies:
+        for f in loads.forces:
+            if f.applied_to_body.rstrip("/").rsplit("/", 1)[-1] == f"calcn{sfx}":
+                f.applied_to_body = f"calcaneus{sfx}"
+    return loads, data
+
+
+def _pgrf_files(ctx: RunContext, stage: str, wt: WalkingTrial) -> Optional[tuple[Path, Path]]:
+    """The pgrf stage's (xml, mot) of a trial when ``stage`` uses the pgrf stage and it wrote them, else None."""
+    if "pgrf" not in ctx.used.get(stage, []):
+        return None
+    d = ctx.stage_dir("pgrf")
+    xml, mot = d / f"{wt.stem}_pgrf.xml", d / f"{wt.stem}_pgrf.mot"
+    return (xml, mot) if xml.is_file() and mot.is_file() else None
+
+
+def _scaled_model_path(ctx: RunContext) -> Path:
+    return ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"
+
+
+def _grf_inputs(ctx: RunContext, stage: str) -> list[Path]:
+    """Per trial: its IK motion and either the pgrf stage's loads or the trial's GRF files."""
+    files = []
+    for wt in walking_trials(ctx):
+        files.append(ctx.stage_dir("ik") / f"{wt.stem}_ik.mot")
+        pg = _pgrf_files(ctx, stage, wt)
+        files.extend([wt.markers] + list(pg) if pg is not None else wt.files())
+    return list(dict.fromkeys(files))
+
+
+def _stage_loads(ctx: RunContext, stage: str, wt: WalkingTrial, model, filt: Optional[tuple] = None):
+    """(ExternalLoads, data, source) for ID/SO of one trial: the pgrf stage's partial loads (unfiltered
+    here: filtered by pgrf), else the trial's GRF low-passed by ``filt`` = (cutoff Hz, order)."""
+    from ..analyses.signal import butter_lowpass
+    from ..io.external_loads import read_external_loads
+    from ..io.storage import Table, read_storage
+
+    pg = _pgrf_files(ctx, stage, wt)
+    if pg is not None:
+        return read_external_loads(pg[0]), read_storage(pg[1]), "pgrf"
+    loads, tab = _trial_loads(wt, model, ctx.subject.side)
+    if loads is None:
+        return None, None, "none"
+    if filt is not None and filt[0] > 0:
+        fs = 1.0 / float(np.median(np.diff(tab.time)))
+        d = tab.data.copy()
+        d[:, 1:] = butter_lowpass(d[:, 1:], fs, filt[0], order=filt[1])
+        tab = Table(tab.columns, d, tab.name, tab.in_degrees, dict(tab.header))
+    return loads, tab, "grf"
+
+
+def _walking_markers(wt: WalkingTrial):
+    from ..io.trials import read_markers
+
+    return read_markers(wt.markers)
+
+
+# ----------------------------------------------------------------- export
+def _export_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.leg.attach"):
+        return None
+
+    def inputs(ctx: RunContext):
+        return [_model_path(ctx, ctx.chosen["export"])] + subject_input_files(ctx.subject)
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..leg.attach import export_subject
+
+        up = ctx.chosen["export"]
+        folders = [_resolve_path(ctx, f) for f in ctx.section("export")["mesh_folders"]]
+        res = export_subject(ctx.subject_dir, out, ctx.section("attach")["generic_model"], mesh_folders=folders,
+                             model_path=_model_path(ctx, up), foot_options=_foot_options(ctx),
+                             extra_geometry=[ctx.stage_dir(up) / "Geometry"])
+        miss = f"; {len(res['missing'])} generic mesh(es) not found" if res["missing"] else ""
+        return f"{Path(res['model']).name} from the {up} model, {len(res['meshes'])} mesh file(s){miss}"
+
+    return StageImpl("footms.leg.attach.export_subject", inputs, run)
+
+
+# ----------------------------------------------------------------- pgrf
+def _pgrf_impl() -> Optional[StageImpl]:
+    if not _module_available("footms.analyses.pgrf"):
+        return None
+
+    def applicable(ctx: RunContext) -> Optional[str]:
+        if ctx.section("pgrf")["method"] == "none":
+            return "pgrf.method is none (id/so use the plate GRF on calcaneus)"
+        try:
+            trials = walking_trials(ctx)
+        except FootmsInputError:
+            return None  # reported by inputs(), as a failure of this stage
+        return None if any(wt.has_grf for wt in trials) else "no walking trial with GRF"
+
+    def inputs(ctx: RunContext):
+        files = [_scaled_model_path(ctx)]
+        up = ctx.chosen.get("scale") or next((u for u in ("torsion", "attach") if _model_path(ctx, u).is_file()), None)
+        if up in ("torsion", "attach") and _model_path(ctx, up).is_file():
+            files.append(_model_path(ctx, up))
+        for wt in walking_trials(ctx):
+            if wt.has_grf:
+                files.append(ctx.stage_dir("ik") / f"{wt.stem}_ik.mot")
+                files.extend(wt.files())
+        return files
+
+    def run(ctx: RunContext, out: Path) -> str:
+        from ..analyses import pgrf as P
+        from ..io.pressure import read_pressure
+        from ..kinematics import KinematicModel
+
+        cfg = ctx.section("pgrf")
+        model = _read_model(_scaled_model_path(ctx))
+        carried = _carry_afm_markers(ctx, model)
+        km = KinematicModel(model)
+        side = ctx.subject.side
+        lines, worst = [], 0.0
+        for wt in walking_trials(ctx):
+            loads, data = _trial_loads(wt, model, side)
+            if loads is None:
+                continue
+            method = cfg["method"]
+            rec = read_pressure(wt.pressure) if (wt.pressure is not None and method in ("auto", "pressure")) else None
+            if method == "pressure" and rec is None:
+                raise FootmsInputError(f"{wt.markers}: pgrf.method is pressure but the trial has no pressure "
+                                       "recording. Fix: give {markers: ..., pressure: FILE} in subject.yaml, put "
+                                       f"{wt.stem}_pressure.npz in the subject folder, or set pgrf.method: auto")
+            tp = P.trial_partial_loads(model, ctx.stage_dir("ik") / f"{wt.stem}_ik.mot", loads, data, side,
+                                       method=method, pressure=rec,
+                                       cutoff=cfg["grf_cutoff_hz"] if cfg["grf_cutoff_hz"] > 0 else None,
+                                       order=cfg["grf_filter_order"], threshold=cfg["threshold_n"],
+                                       transition=cfg["transition_mm"] * 1e-3, sync=cfg["sync"],
+                                       kinematic_model=km, name=wt.stem)
+            tp.write(out, wt.stem)
+            err = tp.result.errors()
+            worst = max(worst, err["force"], err["moment"])
+            if cfg["png"]:
+                P.plot_partial_forces(tp.result, out / f"{wt.stem}_pgrf.png",
+                                      title=f"{ctx.subject_id} {wt.stem}: partial GRF ({tp.result.method})")
+            fn = tp.result.force @ tp.result.plane.normal
+            tot = float(fn.sum())
+            share = "/".join(f"{100 * fn[:, i].sum() / tot:.0f}" if tot > 0 else "0" for i in range(4))
+            lines.append(f"{wt.stem} {tp.result.method} {share} %")
+        return (f"{len(lines)} trial(s) (normal impulse calcaneus/midfoot/forefoot/toes: "
+                + (f"{carried} AFM marker(s) of the {ctx.chosen.get('scale')} model; " if carried else "") +
+                f"{'; '.join(lines)}), largest relative sum error {worst:.1e}")
+
+    return StageImpl("footms.analyses.pgrf.trial_partial_loads", inputs, run, applicable)
+
+
+def _carry_afm_markers(ctx: RunContext, model) -> int:
+    """Put the attach stage's AFM foot markers into ``model`` when it lacks them (a scale marker set
+    replaces the model's markers). The personalized foot segments are not scaled (scale's default
+    ``exclude_bodies``), so their markers keep their body-frame locations. Returns how many were added."""
+    import copy
+
+    from ..analyses.pgrf import AFM_MARKERS
+    from ..foot.segments import side_suffix
+
+    S = _sides(ctx)["{S}"]
+    wanted = [S + n for n in AFM_MARKERS]
+    if all(n in model.markers for n in wanted):
+        return 0
+    up = ctx.chosen.get("scale")
+    src = _model_path(ctx, up) if up in ("torsion", "attach") else None
+    if src is None or not src.is_file():
+        return 0
+    sfx = side_suffix(ctx.subject.side)
+    foot = {seg + sfx for seg in ("talus", "calcaneus", "midfoot", "forefoot", "toes")}
+    n = 0
+    for name, mk in _read_model(src).markers.items():
+        if name in wanted and name not in model.markers and mk.body in foot and mk.body in model.bodies:
+            model.markers[name] = copy.deepcopy(mk)
+            n += 1
+    return n
+
+
 def _id_impl() -> Optional[StageImpl]:
     if not _module_available("footms.analyses.inverse_dynamics"):
         return None
-
-    def grf_files(ctx: RunContext, trc: Path) -> tuple[Optional[Path], Optional[Path]]:
-        xml, mot = trc.with_name(f"{trc.stem}_grf.xml"), trc.with_name(f"{trc.stem}_grf.mot")
-        return (xml if xml.is_file() else None), (mot if mot.is_file() else None)
 
     def applicable(ctx: RunContext) -> Optional[str]:
         return None if _walking(ctx) else "no walking trials (subject.yaml trials.walking)"
 
     def inputs(ctx: RunContext):
-        files = [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"]
-        gait = ctx.section("gait")
-        for trc in _walking(ctx)[: gait["trials"]]:
-            files.append(ctx.stage_dir("ik") / f"{trc.stem}_ik.mot")
-            files.extend(p for p in grf_files(ctx, trc) if p is not None)
-        return files
+        return [_scaled_model_path(ctx)] + _grf_inputs(ctx, "id")
 
     def run(ctx: RunContext, out: Path) -> str:
         from ..analyses.inverse_dynamics import inverse_dynamics
-        from ..analyses.signal import butter_lowpass
-        from ..io.external_loads import read_external_loads
-        from ..io.storage import Table, read_storage
-        from ..io.trc import read_trc
 
         cfg = ctx.section("id")
         gait = ctx.section("gait")
-        model = _read_model(ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim")
-        curves, labels, n = [], None, 0
-        for trc in _walking(ctx)[: gait["trials"]]:
-            xml, mot = grf_files(ctx, trc)
-            loads, data = None, None
-            if xml is not None:
-                loads = read_external_loads(xml, require_datafile=mot is None)
-                tab = read_storage(mot if mot is not None else loads.datafile)
-                fs = 1.0 / float(np.median(np.diff(tab.time)))
-                if cfg["grf_cutoff_hz"] > 0:
-                    d = tab.data.copy()
-                    d[:, 1:] = butter_lowpass(d[:, 1:], fs, cfg["grf_cutoff_hz"], order=cfg["grf_filter_order"])
-                    tab = Table(tab.columns, d, tab.name, tab.in_degrees, dict(tab.header))
-                data = tab
+        model = _read_model(_scaled_model_path(ctx))
+        curves, labels, n, used = [], None, 0, set()
+        for wt in walking_trials(ctx):
+            loads, data, src = _stage_loads(ctx, "id", wt, model, (cfg["grf_cutoff_hz"], cfg["grf_filter_order"]))
+            used.add(src)
             tr = cfg.get("time_range") or (None, None)
-            res = inverse_dynamics(model, ctx.stage_dir("ik") / f"{trc.stem}_ik.mot", external_loads=loads,
+            res = inverse_dynamics(model, ctx.stage_dir("ik") / f"{wt.stem}_ik.mot", external_loads=loads,
                                    loads_data=data, cutoff=cfg["lowpass_cutoff_frequency_for_coordinates"],
                                    start=tr[0], end=tr[1])
-            res.write(out / f"{trc.stem}_id.sto")
+            res.write(out / f"{wt.stem}_id.sto")
             labels = res.labels
             n += 1
-            trial = read_trc(trc)
+            trial = _walking_markers(wt)
             curve = _stride_curve(ctx, trial, res.time, res.forces if hasattr(res, "forces") else
                                   np.column_stack([res.column(l) for l in res.labels]), gait)
             if curve is not None:
@@ -673,7 +955,7 @@ def _id_impl() -> Optional[StageImpl]:
         if labels is not None:
             _write_stride_mean(out / "id_stride_mean.csv", curves,
                                ["stride_pct"] + [f"{l}_per_kg" for l in labels])
-        return f"{n} trial(s), {len(curves)} stride(s)"
+        return f"{n} trial(s), {len(curves)} stride(s), loads: {'+'.join(sorted(used)) or 'none'}"
 
     return StageImpl("footms.analyses.inverse_dynamics.inverse_dynamics", inputs, run, applicable)
 
@@ -686,38 +968,33 @@ def _so_impl() -> Optional[StageImpl]:
         return None if _walking(ctx) else "no walking trials (subject.yaml trials.walking)"
 
     def inputs(ctx: RunContext):
-        files = [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"]
-        for trc in _walking(ctx)[: ctx.section("gait")["trials"]]:
-            files.append(ctx.stage_dir("ik") / f"{trc.stem}_ik.mot")
-            files.extend(p for p in (trc.with_name(f"{trc.stem}_grf.xml"), trc.with_name(f"{trc.stem}_grf.mot"))
-                         if p.is_file())
-        return files
+        return [_scaled_model_path(ctx)] + _grf_inputs(ctx, "so")
 
     def run(ctx: RunContext, out: Path) -> str:
         from ..analyses.static_optimization import static_optimization
         from ..io.actuators import reserve_actuators
-        from ..io.trc import read_trc
 
         cfg = ctx.section("so")
         gait = ctx.section("gait")
-        model = _read_model(ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim")
+        model = _read_model(_scaled_model_path(ctx))
         acts = reserve_actuators({c: (cfg["residual_optimal_force"] if c.startswith("pelvis_") else
                                       cfg["reserve_optimal_force"]) for c in model.coordinate_names},
                                  "so reserves")
-        curves, names, infeasible, n = [], None, 0, 0
-        for trc in _walking(ctx)[: gait["trials"]]:
-            xml = trc.with_name(f"{trc.stem}_grf.xml")
-            trial = read_trc(trc)
+        curves, names, infeasible, n, used = [], None, 0, 0, set()
+        for wt in walking_trials(ctx):
+            loads, data, src = _stage_loads(ctx, "so", wt, model)
+            used.add(src)
+            trial = _walking_markers(wt)
             stride = _first_stride(ctx, trial, gait)
             pad = 0.05  # s beyond the stride, so the time normalisation has both ends
             t0, t1 = (None, None) if stride is None else (max(stride[0] - pad, float(trial.time[0])),
                                                            min(stride[1] + pad, float(trial.time[-1])))
-            res = static_optimization(model, ctx.stage_dir("ik") / f"{trc.stem}_ik.mot",
-                                      external_loads=xml if xml.is_file() else None, actuators=acts,
+            res = static_optimization(model, ctx.stage_dir("ik") / f"{wt.stem}_ik.mot",
+                                      external_loads=loads, loads_data=data, actuators=acts,
                                       cutoff=cfg["lowpass_cutoff_frequency_for_coordinates"], start=t0, end=t1,
                                       exponent=cfg["activation_exponent"], lock=tuple(cfg["locked_coordinates"]),
                                       solver=cfg["solver"])
-            res.write(out, name=trc.stem, figure=cfg["png"], side=_sides(ctx)["{s}"])
+            res.write(out, name=wt.stem, figure=cfg["png"], side=_sides(ctx)["{s}"])
             names = res.muscle_names
             infeasible += len(res.infeasible)
             n += 1
@@ -726,9 +1003,11 @@ def _so_impl() -> Optional[StageImpl]:
                 curves.append(curve)
         if names is not None:
             _write_stride_mean(out / "so_stride_mean.csv", curves, ["stride_pct"] + list(names))
-        return f"{n} trial(s), {len(curves)} stride(s), {infeasible} infeasible frame(s)"
+        return (f"{n} trial(s), {len(curves)} stride(s), {infeasible} infeasible frame(s), loads: "
+                f"{'+'.join(sorted(used)) or 'none'}")
 
     return StageImpl("footms.analyses.static_optimization.static_optimization", inputs, run, applicable)
+
 
 
 def _not_yet(module: str) -> Callable[[], Optional[StageImpl]]:
@@ -745,12 +1024,14 @@ STAGES: dict[str, Stage] = {
     "attach": Stage("attach", "attach", ("build_foot", "attach"), ("build-foot",), _attach_impl),
     "torsion": Stage("torsion", "torsion", ("torsion", "attach"), ("attach",), _torsion_impl),
     "axes": Stage("axes", "axes", ("axes",), ("torsion|attach|build-foot",), _axes_impl),
+    "export": Stage("export", "export", ("export", "attach"), ("torsion|attach",), _export_impl),
     "moment-arms": Stage("moment-arms", "moment-arms", ("moment_arms", "torsion"), ("torsion|attach",),
                          _moment_arms_impl),
     "scale": Stage("scale", "scale", ("scale",), ("torsion|attach",), _scale_impl),
     "ik": Stage("ik", "ik", ("ik", "gait"), ("scale",), _ik_impl),
-    "id": Stage("id", "id", ("id", "gait"), ("scale", "ik"), _id_impl),
-    "so": Stage("so", "so", ("so", "gait"), ("scale", "ik"), _so_impl),
+    "pgrf": Stage("pgrf", "pgrf", ("pgrf", "gait"), ("scale", "ik"), _pgrf_impl),
+    "id": Stage("id", "id", ("id", "gait"), ("scale", "ik", "pgrf?"), _id_impl),
+    "so": Stage("so", "so", ("so", "gait"), ("scale", "ik", "pgrf?"), _so_impl),
 }
 STAGE_FOLDERS = {k: v.folder for k, v in STAGES.items()}
 assert tuple(STAGES) == STAGE_ORDER
@@ -865,6 +1146,10 @@ def run_subject(subject_dir, config: Union[None, str, os.PathLike, PipelineConfi
             continue
         used, missing_up = [], []
         for entry in stage.upstream:
+            if entry.endswith("?"):  # optional: used when part of the run
+                if entry[:-1] in keys:
+                    used.append(entry[:-1])
+                continue
             hit = next((u for u in entry.split("|") if u in keys), None)
             (used.append(hit) if hit else missing_up.append(entry.replace("|", " or ")))
         if missing_up:
@@ -872,6 +1157,7 @@ def run_subject(subject_dir, config: Union[None, str, os.PathLike, PipelineConfi
                                        message=f"needs {', '.join(missing_up)} (not run)"))
             continue
         ctx.chosen[name] = used[0] if used else None
+        ctx.used[name] = list(used)
         reason = impl.applicable(ctx)
         if reason:
             results.append(StageResult(name, "not-applicable", folder=final, message=reason))
@@ -993,8 +1279,11 @@ def write_study_makefile(study, path: Optional[Path] = None) -> Path:
         deps = [p for p in subject_input_files(sub)]
         for kind, val in {**sub.trials, **(s.trials or {})}.items():
             for it in (val if isinstance(val, list) else [val]):
-                if isinstance(it, str):
-                    p = Path(it)
+                names = ([it] if isinstance(it, str) else
+                         [v for k, v in it.items() if k in ("markers", "file", "grf", "pressure")]
+                         if isinstance(it, Mapping) else [])
+                for name in names:
+                    p = Path(str(name))
                     deps.append(p if p.is_absolute() else s.folder / p)
         deps = [d for d in dict.fromkeys(Path(d).resolve() for d in deps) if d.is_file()]
         stamp = stamps_dir / f"{s.id}.stamp"
