@@ -223,6 +223,21 @@ def test_no_filter_no_loads_runs(model):
     assert np.all(np.isfinite(res.forces))
 
 
+def test_default_time_range_is_the_motion_not_the_filter_padding(model):
+    """With a low-pass filter the coordinates are padded before filtering; without a time range ID covers
+    the motion file's own frames (the padded ones are not data), as the docstring says."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        raw = read_storage(MOTION).time
+        res = inverse_dynamics(model, MOTION, cutoff=6.0)
+    # OpenSim's findIndex: the grid time at or before each end (the filter's grid is uniform, not the file's)
+    dt = float(np.median(np.diff(res.time)))
+    assert raw[0] - dt - 1e-9 <= res.time[0] <= raw[0] + 1e-9
+    assert raw[-1] - dt - 1e-9 <= res.time[-1] <= raw[-1] + 1e-9
+
+
 def test_cli_id(tmp_path):
     _need_inputs()
     from click.testing import CliRunner

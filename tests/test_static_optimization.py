@@ -428,3 +428,17 @@ def test_cli_so(tmp_path):
                                     "--no-figure"])
     assert res.exit_code == 1
     assert "infeasible at" in res.output and "pelvis_" in res.output
+
+
+def test_default_time_range_is_the_motion_not_the_filter_padding(model):
+    """Filtered coordinates are padded first; with no time range SO covers the file's own span."""
+    from footms.analyses.static_optimization import analyze_kinematics
+    from footms.io.storage import read_storage
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        motion = read_storage(MOTION)
+        kin = analyze_kinematics(model, motion, cutoff=6.0)
+    dt = float(np.median(np.diff(kin.time)))  # OpenSim's findIndex: the grid time at or before each end
+    assert motion.time[0] - dt - 1e-9 <= kin.time[0] <= motion.time[0] + 1e-9
+    assert motion.time[-1] - dt - 1e-9 <= kin.time[-1] <= motion.time[-1] + 1e-9

@@ -175,11 +175,16 @@ def test_opensim_loads_the_export_and_the_partial_loads(demo_run, tmp_path):
                                            "--cutoff", "6.0", "--exclude", "muscles"])
         runs[name] = read_storage(out["sto"])
     mine = read_storage(deriv / "id" / "walk1_id.sto")
+    # OpenSim with no time range also reports the frames the filter padded beyond the motion file;
+    # footms reports the file's own span: compare there
+    t_all = runs["partial"].time
+    inside = (t_all >= mine.time[0] - 1e-9) & (t_all <= mine.time[-1] + 1e-9)
+    assert inside.sum() > 0.9 * mine.time.shape[0]
     for c in ("ankle_angle_r_moment", "subtalar_angle_r_moment"):
-        p, w = runs["partial"].column(c), runs["whole"].column(c)
+        p, w = runs["partial"].column(c)[inside], runs["whole"].column(c)[inside]
         peak = float(np.max(np.abs(p)))
         d_ow = float(np.max(np.abs(p - w)))
-        t = runs["partial"].time
+        t = t_all[inside]
         d_fo = float(np.max(np.abs(np.interp(t, mine.time, mine.column(c)) - p)))
         print(f"{c}: OpenSim partial vs whole {d_ow:.2e} N m; footms vs OpenSim {d_fo:.3f} N m (peak {peak:.1f})")
         assert d_ow < 1e-6 * max(peak, 1.0)

@@ -346,6 +346,10 @@ def _kinematics(model: Model, table: Table, cutoff: float, start: float, end: fl
         rot = np.array([opensim_motion_type(model, n) == "rotational" for n in present])
         fdata = fdata.copy()
         fdata[:, rot] *= math.pi / 180.0
+    # no time range given: the file's own span (the filter pads the data beyond it; those padded
+    # frames are not data)
+    start = float(time[0]) if start == -math.inf else start
+    end = float(time[-1]) if end == math.inf else end
     first, last = float(ft[0]), float(ft[-1])
     t0 = max(first, start)
     t1 = min(last, end)
@@ -392,7 +396,9 @@ def inverse_dynamics(model: Model, motion: Table | str | os.PathLike[str], *,
     cutoff : float
         ``lowpass_cutoff_frequency_for_coordinates``, Hz; negative: none.
     start, end : float, optional
-        Time range, s (default the whole file).
+        Time range, s (default the whole file; OpenSim's tool with a filter
+        and no time range also reports the frames it padded beyond the
+        file, which are not data: footms does not).
     forces_to_exclude : sequence of str
         footms applies no model forces (muscles, ...) in ID; anything but
         excluding the muscles warns, since OpenSim would then add muscle

@@ -436,6 +436,9 @@ def analyze_kinematics(model: Model, motion: Table, cutoff: float = -1.0,
     U = NaturalSpline(grid, Q, degree=5)(grid, 1)
     if lk:
         U[:, lk] = 0.0
+    # no time range given: the file's own span, not the filter's padding
+    start = float(t_raw[0]) if start == -math.inf else start
+    end = float(t_raw[-1]) if end == math.inf else end
     first, last = float(grid[0]), float(grid[-1])
     if start > last or end < first or start > end:
         raise FootmsInputError(
