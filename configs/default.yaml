@@ -136,7 +136,7 @@ so:
   locked_coordinates: ['*chopart*', '*lisfranc*', mtp_*]  # coordinates locked during SO (fnmatch patterns; no ligaments or intrinsic muscles in the model)
   reserve_optimal_force: 1.0  # optimal force of the reserve actuator on every free coordinate, N m
   residual_optimal_force: 100.0  # optimal force of the pelvis residual actuators, N or N m
-  solver: osqp  # ipopt (any exponent) or a QP solver (exponent 2; the same optimum) [ipopt | osqp | qpoases | highs | proxqp | qrqp | daqp]
+  solver: auto  # auto (PIQP for exponent 2, else IPOPT), ipopt (any exponent) or a CasADi QP plugin (exponent 2; the same optimum) [auto | ipopt | piqp | qpoases | osqp | proxqp]
   lowpass_cutoff_frequency_for_coordinates: 6.0  # coordinate low-pass, Hz (negative: none)
   png: true  # write the lower-leg activation figure of each trial
 

@@ -60,10 +60,6 @@ overrides:
       time_range: [1.0, 2.0]
   ik:
     time_range: [0.5, 2.5]      # subject01_Setup_IK.xml
-  so:
-    # with the partial loads of the pgrf stage osqp stops at its iteration limit on sub-R; qpOASES
-    # solves the same QP (exponent 2: the same optimum)
-    solver: qpoases
   gait:
     trials: 1                   # subject01 has one walking trial
     heel_marker: .Heel

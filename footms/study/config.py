@@ -246,8 +246,9 @@ PIPELINE_SCHEMA: dict[str, Any] = {
                                      "N m", minimum=0.0),
         "residual_optimal_force": Opt("float", 100.0, "optimal force of the pelvis residual actuators, N or N m",
                                       minimum=0.0),
-        "solver": Opt("choice", "osqp", "ipopt (any exponent) or a QP solver (exponent 2; the same optimum)",
-                      choices=["ipopt", "osqp", "qpoases", "highs", "proxqp", "qrqp", "daqp"]),
+        "solver": Opt("choice", "auto", "auto (PIQP for exponent 2, else IPOPT), ipopt (any exponent) or a CasADi "
+                      "QP plugin (exponent 2; the same optimum)",
+                      choices=["auto", "ipopt", "piqp", "qpoases", "osqp", "proxqp"]),
         "lowpass_cutoff_frequency_for_coordinates": Opt("float", 6.0, "coordinate low-pass, Hz (negative: none)"),
         "png": Opt("bool", True, "write the lower-leg activation figure of each trial"),
     },
