@@ -26,7 +26,7 @@ groups:
 # trials per kind (default: each subject.yaml's `trials`); per subject: subjects[i].trials
 trials: {}
 
-stages: [build-foot, attach, torsion, axes, moment-arms, scale, ik, id, so]   # null: the config's
+stages: [build-foot, attach, torsion, axes, export, moment-arms, scale, ik, pgrf, id, so]   # null: the config's
 until: null                    # last stage to run
 
 # pipeline settings for every subject of this study (over config)
