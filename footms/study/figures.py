@@ -109,8 +109,12 @@ def plot_axes_planes(table: pd.DataFrame, path, title: str = "", joints=None):
                 ax.plot([-np.cos(t), np.cos(t)], [-np.sin(t), np.sin(t)], color=group_color(row["group"], groups),
                         lw=1.4, alpha=0.85)
             axis_panel(ax)
+            view, hx, vy = _PLANE_VIEW[p]
+            ax.text(0.03, 0.97, "\u2191 " + vy, transform=ax.transAxes, fontsize=6, color="0.45", va="top")
             if r == 0:
-                ax.set_title(_PLANE_VIEW[p][0], fontsize=9)
+                ax.set_title(view, fontsize=9)
+            if r == len(joints) - 1:
+                ax.set_xlabel(hx + " \u2192", fontsize=7)
             if c == 0:
                 ax.set_ylabel(j, fontsize=10)
     handles = [plt.Line2D([0], [0], color=group_color(g, groups), lw=2) for g in groups]
