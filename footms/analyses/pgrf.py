@@ -26,7 +26,10 @@ methods:
    * the labels are assigned once, with the markers of the frame of maximum
      footprint length (the extent of the active sensors along the
      footprint's principal axis), and applied to the active sensors
-     (pressure > ``active_threshold``) of every frame;
+     (pressure > ``active_threshold``) of every frame; a recording holding
+     several foot contacts (runs of frames with active sensors, e.g. two
+     steps on a walkway mat) labels each contact once in the same way, in
+     its own frame of maximum footprint length;
    * vertical partial force of segment i: ``S_i = sum(p A)`` over its active
      sensors; the plate's normal force is shared in the proportion
      ``w_i = S_i / sum_j S_j`` (the dynamic calibration of the pressure
@@ -836,36 +839,74 @@ def decompose_pressure(pressure: PressureRecording, markers, grf: Optional[GRF] 
         raise FootmsInputError(
             f"{pressure.source or pressure.name or 'pressure'}: no sensor exceeds {active_threshold:g} Pa in any "
             "frame; nothing to label")
-    # frame of maximum footprint length (extent of the active sensors along the principal axis)
-    if label_frame is None:
-        u = _footprint_axis(centres, active_any)
+    where = str(pressure.source or pressure.name or "pressure")
+    A = pressure.sensor_area
+    Pa = np.where(active, P, 0.0)
+
+    def footprint_length_frame(frames: np.ndarray) -> tuple[int, float]:
+        """Frame (of ``frames``) of maximum footprint length and that length: extent of the active
+        sensors along the principal axis of the sensors active in any of ``frames``."""
+        u = _footprint_axis(centres, active[frames].any(axis=0))
         s = centres @ u
-        lengths = np.zeros(nf)
-        for k in range(nf):
+        lengths = np.zeros(frames.size)
+        for j, k in enumerate(frames):
             a = active[k]
             if a.any():
                 sk = s[a]
-                lengths[k] = sk.max() - sk.min()
-        label_frame = int(np.argmax(lengths))
+                lengths[j] = sk.max() - sk.min()
+        j = int(np.argmax(lengths))
+        return int(frames[j]), float(lengths[j])
+
+    def labelling(frame: int):
+        t_lab = float(pressure.time[frame])
+        pos = marker_positions(markers, AFM_MARKERS, None if isinstance(markers, Mapping) else np.array([t_lab]),
+                               side=side, aliases=aliases)
+        xy = {k: plane.to2d(v.reshape(-1, 3)[0]) for k, v in pos.items()}
+        b = appendix_c_boundaries(xy, plane, where=where)
+        return b, b.label(centres)
+
+    # foot contacts: runs of frames with active sensors (a walkway mat may hold several steps);
+    # each is labelled once, in its own frame of maximum footprint length, with the markers then
+    on = active.reshape(nf, -1).any(axis=1)
+    idx = np.flatnonzero(on)
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if idx.size else []
+    best = [footprint_length_frame(run) for run in runs]
+    if label_frame is None:
+        label_frame = max(best, key=lambda kl: kl[1])[0]  # the contact of the longest footprint
     elif not 0 <= int(label_frame) < nf:
         raise FootmsInputError(f"label_frame {label_frame} is not a frame of the recording (0..{nf - 1})")
     label_frame = int(label_frame)
-    t_label = float(pressure.time[label_frame])
-    pos = marker_positions(markers, AFM_MARKERS, None if isinstance(markers, Mapping) else np.array([t_label]),
-                           side=side, aliases=aliases)
-    xy = {k: plane.to2d(v.reshape(-1, 3)[0]) for k, v in pos.items()}
-    bnd = appendix_c_boundaries(xy, plane, where=str(pressure.source or pressure.name or "pressure"))
-    labels = bnd.label(centres)
+    bnd, labels = labelling(label_frame)
+    frame_labels = [labels] * nf
+    contact_frames = [label_frame]
+    if len(runs) > 1:
+        labels = labels.copy()
+        for run, (k, _) in zip(runs, best):
+            if label_frame in run:
+                continue
+            _, lab_k = labelling(k)
+            contact_frames.append(k)
+            for f in run:
+                frame_labels[f] = lab_k
+            mine = active[run].any(axis=0)
+            labels[mine] = lab_k[mine]  # the figure's labels: each contact's own
     # per-frame raw segment forces and first moments
-    A = pressure.sensor_area
-    Pa = np.where(active, P, 0.0)
     S = np.zeros((nf, 4))
     Q = np.zeros((nf, 4, 2))
-    for i in range(4):
-        mask = labels == i
-        Pi = Pa[:, mask]  # (nf, n_i)
-        S[:, i] = Pi.sum(axis=1) * A
-        Q[:, i, :] = (Pi @ centres[mask]) * A
+    for k in (range(nf) if len(runs) > 1 else ()):
+        if not on[k]:
+            continue
+        lab_k = frame_labels[k]
+        for i in range(4):
+            mask = lab_k == i
+            S[k, i] = Pa[k][mask].sum() * A
+            Q[k, i, :] = (Pa[k][mask] @ centres[mask]) * A
+    if len(runs) <= 1:
+        for i in range(4):
+            mask = labels == i
+            Pi = Pa[:, mask]  # (nf, n_i)
+            S[:, i] = Pi.sum(axis=1) * A
+            Q[:, i, :] = (Pi @ centres[mask]) * A
     # label-region centroids (for segments without load)
     region = np.zeros((4, 2))
     for i in range(4):
@@ -877,7 +918,9 @@ def decompose_pressure(pressure: PressureRecording, markers, grf: Optional[GRF] 
             cand = mask
         region[i] = centres[cand].mean(axis=0) if cand.any() else centres.reshape(-1, 2).mean(axis=0)
     notes: list[str] = []
-    where = str(pressure.source or pressure.name or "pressure")
+    if len(runs) > 1:
+        notes.append(f"{len(runs)} foot contacts on the pressure plate, each labelled in its own frame of maximum "
+                     f"footprint length (frames {', '.join(str(k) for k in sorted(contact_frames))})")
     if grf is None:
         time = pressure.time
         stot = S.sum(axis=1)
@@ -1412,7 +1455,10 @@ def trial_partial_loads(model, motion, loads: ExternalLoads, data: Table, side: 
             pressure, sres = synchronise_pressure(pressure, grf_time=g.time, grf_normal=g.force @ pressure.normal,
                                                   threshold=threshold)
             notes.append(f"pressure synchronised by {sres.method}: offset {sres.offset:+.4f} s")
-        res = decompose_pressure(pressure, markers, _crop(g, t0, t1), side=side, cutoff=cutoff, order=order,
+        # filter the whole record, then cut to the motion (as the kinematic method does): filtering the
+        # cut record would change the filter's end transients where the cut falls inside a contact
+        filt = _crop(filter_grf(g, Plane.of_pressure(pressure), cutoff, order, threshold), t0, t1)
+        res = decompose_pressure(pressure, markers, filt, side=side, cutoff=None, order=order,
                                  threshold=threshold)
     else:
         plane = _stance_plane([g], (0.0, 1.0, 0.0), threshold)

@@ -98,6 +98,26 @@ def tilt_to_centroid(base: np.ndarray, xy: np.ndarray, target: np.ndarray, *, to
     return out, ok
 
 
+def _splat(P: np.ndarray, W: np.ndarray, rows: int, cols: int, size, sig: float) -> np.ndarray:
+    """Sum over points of ``W exp(-|centre - P|^2 / (2 sig^2))`` (cut at KERNEL_CUT sig) at the sensor
+    centres ``((r + 0.5) d_row, (c + 0.5) d_col)``, flattened row-major; each point only visits the
+    sensors of its cut-off window."""
+    if P.shape[0] == 0:
+        return np.zeros(rows * cols)
+    dr, dc = float(size[0]), float(size[1])
+    cut = KERNEL_CUT * sig
+    hr, hc = int(np.ceil(cut / dr)) + 1, int(np.ceil(cut / dc)) + 1
+    r0 = np.floor(P[:, 0] / dr - 0.5).astype(int)
+    c0 = np.floor(P[:, 1] / dc - 0.5).astype(int)
+    orr, occ = np.meshgrid(np.arange(-hr + 1, hr + 1), np.arange(-hc + 1, hc + 1), indexing="ij")
+    R = r0[:, None] + orr.ravel()[None, :]
+    C = c0[:, None] + occ.ravel()[None, :]
+    d2 = ((R + 0.5) * dr - P[:, :1]) ** 2 + ((C + 0.5) * dc - P[:, 1:2]) ** 2
+    ok = (R >= 0) & (R < rows) & (C >= 0) & (C < cols) & (d2 <= cut ** 2)
+    val = np.exp(-0.5 * d2 / sig ** 2) * W[:, None]
+    return np.bincount((R * cols + C)[ok], weights=val[ok], minlength=rows * cols)
+
+
 def plantar_points_from_vertices(vertices: Mapping[str, np.ndarray], up=(0.0, 1.0, 0.0),
                                  band: float = 0.008) -> dict[str, np.ndarray]:
     """Plantar points of each segment: its vertices (ground, m) within ``band`` of its lowest point."""
@@ -182,12 +202,7 @@ def synthesize_pressure(time, normal_force, cop, plantar: Mapping[str, np.ndarra
         W = np.concatenate(wts) if wts else np.zeros(0)
         keep = W > 0
         P, W = P[keep], W[keep]
-        base = np.zeros(centres.shape[0])
-        for i0 in range(0, P.shape[0], 256):
-            d2 = ((centres[:, None, :] - P[None, i0:i0 + 256, :]) ** 2).sum(axis=2)
-            k = np.exp(-0.5 * d2 / sig ** 2)
-            k[d2 > (KERNEL_CUT * sig) ** 2] = 0.0
-            base += (k * W[None, i0:i0 + 256]).sum(axis=1)
+        base = _splat(P, W, rows, cols, blank.sensor_size, sig)
         cache.clear() if len(cache) > 8 else None
         cache[j] = base
         return base

@@ -87,6 +87,7 @@ __all__ = [
     "PATAKY_SENSOR_SIZE",
     "PATAKY_RATE",
     "write_pressure",
+    "pressure_npz_bytes",
     "read_pressure_npz",
     "read_pressure",
     "read_pataky_h5",
@@ -347,28 +348,52 @@ def _atomic_write_bytes(path: Path, writer) -> Path:
     return path
 
 
-def write_pressure(path: str | os.PathLike[str], rec: PressureRecording) -> Path:
-    """Write ``rec`` in the neutral format (compressed ``.npz``, see the module notes), atomically."""
-    path = Path(path)
-    if path.suffix.lower() != ".npz":
-        raise FootmsInputError(f"{path}: the neutral pressure format is a .npz file; use that extension")
+def pressure_npz_bytes(rec: PressureRecording) -> bytes:
+    """The neutral-format ``.npz`` archive of ``rec`` as bytes (deflate-compressed).
+
+    Deterministic: the zip entries carry a fixed date (1980-01-01), so the same
+    recording always gives the same bytes (an unchanged file can be left alone).
+    """
+    import io
+    import zipfile
+
     arrays = {
         "format": np.array(FORMAT_NAME),
         "version": np.array(FORMAT_VERSION),
         "units": np.array("Pa"),
         "name": np.array(rec.name or ""),
-        "pressure": rec.pressure,
+        "pressure": np.asarray(rec.pressure, float),
         "sensor_size": np.asarray(rec.sensor_size, float),
-        "rate": np.array(rec.rate),
-        "start_time": np.array(rec.start_time),
-        "origin": rec.origin,
-        "orientation": rec.orientation,
+        "rate": np.array(float(rec.rate)),
+        "start_time": np.array(float(rec.start_time)),
+        "origin": np.asarray(rec.origin, float),
+        "orientation": np.asarray(rec.orientation, float),
     }
     if rec.plate_size is not None:
         arrays["plate_size"] = np.asarray(rec.plate_size, float)
-    return _atomic_write_bytes(path, lambda fh: np.savez_compressed(fh, **arrays))
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for key, arr in arrays.items():
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asarray(arr), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, member.getvalue())
+    return buf.getvalue()
 
 
+def write_pressure(path: str | os.PathLike[str], rec: PressureRecording) -> Path:
+    """Write ``rec`` in the neutral format (compressed ``.npz``, see the module notes), atomically
+    (the bytes are those of :func:`pressure_npz_bytes`: the same recording, the same file)."""
+    path = Path(path)
+    if path.suffix.lower() != ".npz":
+        raise FootmsInputError(f"{path}: the neutral pressure format is a .npz file; use that extension")
+    data = pressure_npz_bytes(rec)
+    return _atomic_write_bytes(path, lambda fh: fh.write(data))
+
+
+# ================================================================== readers
 def read_pressure_npz(path: str | os.PathLike[str]) -> PressureRecording:
     """Read a neutral-format ``.npz`` pressure recording (see the module notes)."""
     path = Path(path)
