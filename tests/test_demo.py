@@ -118,7 +118,9 @@ def test_static_and_walking_trials(cohort):
         spec = next(x for x in demo.default_cohort() if x.id == sub.id)
         assert static_torsion(t, sub.side).angle_deg == pytest.approx(-spec.tibial_torsion, abs=0.5)
         assert len(sub.trials["walking"]) == 3
-        for w in sub.trials["walking"]:
+        for entry in sub.trials["walking"]:
+            w = entry["markers"]
+            assert entry["grf"] == w.replace(".trc", "_grf.xml") and (p / entry["pressure"]).is_file()
             tr = load_trial(p / w)  # finds <stem>_grf.mot and <stem>_grf.xml
             assert tr.grf is not None and tr.external_loads.forces[0].applied_to_body.startswith("calcaneus_")
             fy = tr.grf.column("ground_force_vy")

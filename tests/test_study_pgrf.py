@@ -191,3 +191,93 @@ def test_opensim_loads_the_export_and_the_partial_loads(demo_run, tmp_path):
         assert d_fo < max(0.01 * peak, 0.5)
     c = "chopart_angle_r_moment"
     assert float(np.max(np.abs(runs["partial"].column(c) - runs["whole"].column(c)))) > 1.0
+
+
+# ---------------------------------------------------------------- pressure: the synthesis truth per segment
+def _distal_polygon(line: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The half-plane beyond an (extended) boundary polyline, on the side ``axis`` points to."""
+    u0 = (line[0] - line[1]) / np.linalg.norm(line[0] - line[1])
+    u1 = (line[-1] - line[-2]) / np.linalg.norm(line[-1] - line[-2])
+    ext = np.vstack([line[0] + 2.0 * u0, line, line[-1] + 2.0 * u1])
+    return np.vstack([ext, ext[-1] + 4.0 * axis, ext[0] + 4.0 * axis])
+
+
+def _appendix_c_labels(xy: np.ndarray, m: dict) -> np.ndarray:
+    """Seed 001 Appendix C labels (0 calcaneus .. 3 toes) of plate points, written here from the
+    appendix with matplotlib's point-in-polygon test (not footms' geometry code)."""
+    from matplotlib.path import Path as MPath
+
+    cub = m["PT"] + 2.0 / 3.0 * (m["MT5B"] - m["PT"])
+    axis = (m["MT1"] + m["MT2"] + m["MT5"]) / 3.0 - (m["PT"] + m["TN"]) / 2.0
+    axis = axis / np.linalg.norm(axis)
+    hm = np.stack([m["TN"], cub])
+    mf = np.stack([m["MT1B"], (m["MT1B"] + m["MT2B"]) / 2, (m["MT2B"] + m["MT5B"]) / 2, m["MT5B"]])
+    ft = np.stack([m["MT1"], m["MT2"], m["MT5"]]) + 0.4 * (m["HLX"] - m["MT1"])
+    lab = np.zeros(len(xy), int)
+    for i, line in ((1, hm), (2, mf), (3, ft)):
+        inside = MPath(_distal_polygon(line, axis)).contains_points(xy)
+        lab[inside] = i
+    return lab
+
+
+def test_pressure_segment_forces_match_the_synthesis_truth(demo_run):
+    """The demo's walk1 pressure (known grid, known markers) labelled here by Appendix C: the pgrf
+    stage's segment normal forces are the plate's filtered normal force shared as the labelled
+    pressure sums are."""
+    from footms.io.pressure import read_pressure
+    from footms.io.trc import read_trc
+
+    sub, deriv = demo_run["sub"], demo_run["deriv"]
+    doc = yaml.safe_load((sub / "subject.yaml").read_text())
+    assert doc["trials"]["walking"][0] == {"markers": "walk1.trc", "grf": "walk1_grf.xml",
+                                           "pressure": "walk1_pressure.npz"}
+    rec = read_pressure(sub / "walk1_pressure.npz")
+    trc = read_trc(sub / "walk1.trc")
+    raw = read_storage(sub / "walk1_grf.mot")
+    # the synthesis: every frame's pressure sums to the plate's vertical force at that time
+    fy_at = np.interp(rec.time, raw.time, raw.column("ground_force_vy"))
+    assert np.max(np.abs(rec.total_force() - fy_at)) < 1e-9 * fy_at.max()
+    # labels: per foot contact (run of loaded frames), in its frame of maximum footprint length
+    P = rec.pressure.reshape(rec.n_frames, -1)
+    xy = rec.sensor_centres().reshape(-1, 2)
+    on = np.flatnonzero(P.max(axis=1) > 0)
+    runs = np.split(on, np.flatnonzero(np.diff(on) > 1) + 1)
+    assert len(runs) == 2  # the demo's plate holds the stance and the next heel strike
+    S = np.zeros((rec.n_frames, 4))
+    for run in runs:
+        act = P[run] > 0
+        c = xy[act.any(axis=0)] - xy[act.any(axis=0)].mean(axis=0)
+        u = np.linalg.eigh(c.T @ c)[1][:, -1]
+        length = [np.ptp(xy[a] @ u) for a in act]
+        k = int(run[int(np.argmax(length))])
+        j = int(np.argmin(np.abs(trc.time - rec.time[k])))
+        m = {n: rec.to_plate(trc.marker("R" + n)[j])[:2] for n in
+             ("PT", "TN", "MT5B", "MT1B", "MT2B", "MT1", "MT2", "MT5", "HLX")}
+        lab = _appendix_c_labels(xy, m)
+        for i in range(4):
+            S[run, i] = P[run][:, lab == i].sum(axis=1) * rec.sensor_area
+    part = read_storage(deriv / "pgrf" / "walk1_pgrf.mot")
+    fn = np.column_stack([part.column(f"{s}_ground_force_vy") for s in SEGMENTS])
+    tot = fn.sum(axis=1)
+    st = np.column_stack([np.interp(part.time, rec.time, S[:, i]) for i in range(4)])
+    w = st / np.where(st.sum(axis=1) > 0, st.sum(axis=1), 1.0)[:, None]
+    truth = w * tot[:, None]
+    # where the pressure is known: loaded plate samples with pressure (the 6 Hz filter spreads the plate
+    # load a few samples beyond the contact, where the stage falls back to the segment under the COP)
+    # (and 20 ms inside a pressure contact: the stage synchronises the 100 Hz pressure to the plate by
+    # the contact crossings, a sub-millisecond shift that moves the first/last pressure frames)
+    has = (S.sum(axis=1) > 0).astype(float)
+    inner = np.min([np.interp(part.time + d, rec.time, has, left=0.0, right=0.0) for d in (-0.02, 0.0, 0.02)],
+                   axis=0) > 0.999
+    loaded = (tot > 0) & inner
+    err = np.abs(fn - truth)[loaded]
+    peak = float(tot.max())
+    imp_f, imp_t = fn[loaded].sum(axis=0), truth[loaded].sum(axis=0)
+    print(f"segment normal force vs Appendix C truth: max {err.max():.2f} N (peak total {peak:.0f} N); impulse "
+          f"shares {np.round(100 * imp_f / imp_f.sum(), 2)} % vs {np.round(100 * imp_t / imp_t.sum(), 2)} %")
+    assert np.all(imp_t > 0.03 * imp_t.sum())  # all four segments are loaded
+    assert np.max(np.abs(imp_f - imp_t)) < 0.01 * imp_t.sum()
+    # the stage labels with the model's AFM markers by FK of its IK (sub-mm to ~1 mm from the measured
+    # ones used here): sensors on a boundary line may change side, a few % of a frame's load
+    assert err.max() < 0.08 * peak
+    assert (deriv / "pgrf" / "walk1_footprint.png").is_file()

@@ -63,8 +63,17 @@ reference size) above the lab floor.
 * ``walk<i>_grf.mot`` (500 Hz) + ``walk<i>_grf.xml``: the scanned foot's
   ground reaction force (one plate; vertical double hump over 60 % stance,
   braking/propulsion, centre of pressure calcaneus -> MTP joint on the floor),
-  applied to ``calcaneus_<s>`` (partial GRFs per segment and plantar pressure
-  are left to the pGRF stage).
+  applied to ``calcaneus_<s>`` (the partial GRFs per segment are left to the
+  pgrf stage);
+* ``walk<i>_pressure.npz`` (footms' neutral pressure format,
+  :mod:`footms.io.pressure`): a footscan-like walkway grid (5.08 x 7.62 mm
+  sensors, 100 Hz, lab clock) on the floor under the trial's foot contacts,
+  synthesized from that GRF (:func:`pressure_trial`: every frame sums to the
+  vertical force, its centroid is the COP) over the soles of the bones in the
+  known pose, each segment touching by a heel-to-toe contact schedule. The
+  subject.yaml walking entries are ``{markers: walk<i>.trc, grf:
+  walk<i>_grf.xml, pressure: walk<i>_pressure.npz}``, so the pgrf stage uses
+  the pressure method.
 
 Everything is written only when its content changed, so regenerating a cohort
 leaves identical files (and their mtimes) alone.
@@ -98,6 +107,9 @@ __all__ = [
     "gait_angles",
     "static_trial",
     "walking_trials",
+    "plantar_points",
+    "contact_schedule",
+    "pressure_trial",
 ]
 
 #: foot length / body height (Drillis & Contini 1966; Winter 2009, Fig. 4.1)
@@ -112,6 +124,19 @@ MARKER_OFFSET_MM = 10.0
 HEEL_PAD_MM = 12.0
 #: Gait2392 is drawn for a subject of about this height (m)
 GAIT2392_HEIGHT = 1.80
+#: demo pressure plate: footscan-like sensors (d_row, d_col), m (seed 001 section 2.4), and rate, Hz
+PRESSURE_SENSOR_SIZE = (5.08e-3, 7.62e-3)
+PRESSURE_RATE = 100.0
+#: a segment's sole: its bone vertices within this of its lowest vertex when standing, m
+SOLE_BAND = 0.015
+#: sole points are thinned to one per cube of this edge, m
+SOLE_SPACING = 0.003
+#: sole points up to this far above the floor touch it (synthesize_pressure contact_height), m
+CONTACT_HEIGHT = 0.010
+#: the loaded foot segments (pgrf)
+PRESSURE_SEGMENTS = ("calcaneus", "midfoot", "forefoot", "toes")
+#: lab <- plate: plate x = lab x (progression), plate y = -lab z, plate normal = lab y (up)
+PLATE_ORIENTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
 # ------------------------------------------------------------------ geometry
@@ -525,6 +550,7 @@ class TruthModel:
     pelvis_ty: float
     floor_offset: float  # lab floor below the foot model frame's floor (heel pad), m
     notes: list = field(default_factory=list)
+    foot: object = None  # the PersonalizedFoot the model's foot segments come from (bone meshes)
 
 
 def truth_model(folder, spec: DemoSubjectSpec) -> TruthModel:
@@ -577,7 +603,7 @@ def truth_model(folder, spec: DemoSubjectSpec) -> TruthModel:
     iy = scaled.coordinate_index("pelvis_ty")
     ty = float(q[iy] + pad - floor_y)
     scaled.coordinate("pelvis_ty").default_value = ty
-    return TruthModel(scaled, spec.side, k, float(theta), ty, pad, list(res.notes))
+    return TruthModel(scaled, spec.side, k, float(theta), ty, pad, list(res.notes), foot)
 
 
 def _g(phi, c, w):
@@ -703,6 +729,118 @@ def walking_trials(truth: TruthModel, spec: DemoSubjectSpec, n: int = 3, rate: f
     return out
 
 
+def plantar_points(truth: TruthModel, Q: np.ndarray, kinematic_model=None) -> dict[str, np.ndarray]:
+    """Sole points of the loaded foot segments over a motion: ``{segment: (frames, P, 3)}``, lab, m.
+
+    A segment's sole is the part of its bone meshes (``truth.foot``, body frames) within
+    :data:`SOLE_BAND` of its lowest vertex in the standing (default) pose (one per
+    :data:`SOLE_SPACING` cube), moved by forward kinematics of ``Q``.
+    """
+    from ..foot.segments import side_suffix
+    from ..kinematics import KinematicModel
+
+    km = kinematic_model or KinematicModel(truth.model)
+    sfx = side_suffix(truth.side)
+    T = km.body_transforms(Q)
+    T0 = km.body_transforms(truth.model.default_q()[None])[0]
+    out = {}
+    for seg in PRESSURE_SEGMENTS:
+        ib = km.body_names.index(seg + sfx)
+        v = np.vstack([np.asarray(m.vertices) for _, m in truth.foot.body_meshes(seg)])
+        g0 = v @ T0[ib, :3, :3].T + T0[ib, :3, 3]
+        vb = v[g0[:, 1] <= g0[:, 1].min() + SOLE_BAND]
+        # thin to one point per SOLE_SPACING cube (the pressure kernel is wider than that)
+        _, first = np.unique(np.floor(vb / SOLE_SPACING).astype(np.int64), axis=0, return_index=True)
+        vb = vb[np.sort(first)]
+        out[seg] = vb @ T[:, ib, :3, :3].transpose(0, 2, 1) + T[:, ib, None, :3, 3]
+    return out
+
+
+def _ramp(x, a: float, b: float) -> np.ndarray:
+    u = np.clip((np.asarray(x, float) - a) / (b - a), 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def contact_schedule(s) -> dict[str, np.ndarray]:
+    """Contact weight (0..1) of each loaded segment's sole over the stance fraction ``s`` (0..1):
+    heel strike on the calcaneus, the forefoot down by 25 %, the midfoot lightly (arch) from 5 to
+    90 %, heel off from 55 to 85 %, the toes rising to push-off."""
+    return {"calcaneus": 1.0 - _ramp(s, 0.55, 0.85),
+            "midfoot": 0.35 * _ramp(s, 0.05, 0.20) * (1.0 - _ramp(s, 0.70, 0.90)),
+            "forefoot": _ramp(s, 0.05, 0.25),
+            "toes": 0.5 * _ramp(s, 0.10, 0.35) + 0.5 * _ramp(s, 0.60, 0.90)}
+
+
+def _stance_fraction(t: np.ndarray, grf_time: np.ndarray, fy: np.ndarray) -> np.ndarray:
+    """Stance fraction at ``t`` within each contact of the plate (runs of ``fy > 0``), from the duration
+    of the first contact inside the record; NaN outside contacts."""
+    on = fy > 0
+    idx = np.flatnonzero(on)
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if idx.size else []
+    inside = [r for r in runs if r[0] > 0 and r[-1] < fy.size - 1]
+    ref = inside[0] if inside else max(runs, key=len)
+    dur = float(grf_time[ref[-1]] - grf_time[ref[0]])
+    out = np.full(t.shape, np.nan)
+    for r in runs:
+        t_on, t_off = float(grf_time[r[0]]), float(grf_time[r[-1]])
+        sel = (t >= t_on) & (t <= t_off)
+        out[sel] = np.clip((t[sel] - t_on) / dur, 0.0, 1.0)
+    return out
+
+
+def pressure_trial(truth: TruthModel, Q: np.ndarray, t: np.ndarray, grf, name: str = "walk",
+                   kinematic_model=None):
+    """The plantar pressure of a demo walking trial: (PressureRecording, number of patched frames).
+
+    :func:`footms.analyses.pressure_synth.synthesize_pressure` on a footscan-like walkway grid
+    (:data:`PRESSURE_SENSOR_SIZE`, :data:`PRESSURE_RATE` Hz on the lab clock, frame 0 at t = 0)
+    lying on the floor (plate x along the progression, y = -lab z) under every foot contact of the
+    trial's plate (30 mm margin, corner on a 10 mm lattice), from the trial's own GRF (vertical
+    force and COP) and the soles of :func:`plantar_points` in the known pose of each marker frame
+    ``t`` (``Q``), projected on the floor: each segment's sole touches with the weight of
+    :func:`contact_schedule` at that instant of its stance (the demo kinematics do not keep the
+    foot on the floor, so contact is scheduled, not detected). Every frame's pressure sums to the
+    vertical force and its centroid is the COP; a frame whose COP lies outside the touching soles
+    gets a small pressure patch at the COP (counted).
+    """
+    import warnings
+
+    from ..analyses.pressure_synth import synthesize_pressure
+
+    soles = plantar_points(truth, Q, kinematic_model)
+    fy = grf.column("ground_force_vy")
+    cop = np.column_stack([grf.column(f"ground_force_p{a}") for a in "xyz"])
+    s = _stance_fraction(t, grf.time, fy)
+    weight = contact_schedule(np.nan_to_num(s, nan=0.0))
+    pts, near = {}, [cop[fy > 0]]
+    for seg, p in soles.items():
+        g = np.where(np.isnan(s), 0.0, weight[seg])
+        q = p.copy()
+        q[:, :, 1] = CONTACT_HEIGHT * (1.0 - g)[:, None]  # on the floor, touching with weight g
+        pts[seg] = q
+        near.append(q[g > 0].reshape(-1, 3))
+    near = np.vstack(near)
+    margin = 0.03
+    x0 = np.floor((near[:, 0].min() - margin) / 0.01) * 0.01
+    z0 = np.ceil((near[:, 2].max() + margin) / 0.01) * 0.01
+    rows = int(np.ceil((near[:, 0].max() + margin - x0) / PRESSURE_SENSOR_SIZE[0]))
+    cols = int(np.ceil((z0 - (near[:, 2].min() - margin)) / PRESSURE_SENSOR_SIZE[1]))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = synthesize_pressure(grf.time, fy, cop, pts, rows=rows, cols=cols, sensor_size=PRESSURE_SENSOR_SIZE,
+                                  rate=PRESSURE_RATE, start_time=0.0, origin=np.array([x0, 0.0, z0]),
+                                  orientation=PLATE_ORIENTATION, contact_height=CONTACT_HEIGHT, plantar_time=t,
+                                  name=name)
+    patched = 0
+    for w in caught:
+        msg = str(w.message)
+        if "pressure patch" in msg:
+            patched = int(msg.split(" frame")[0])
+        else:
+            warnings.warn(w.message, w.category, stacklevel=2)
+    return rec, patched
+
+
 # ------------------------------------------------------------------ writing
 def _yaml_text(doc, header: str = "") -> str:
     return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110)
@@ -734,7 +872,7 @@ def make_demo_subject(spec: DemoSubjectSpec, folder, *, trials: bool = True, wal
     AFM marker centres of the foot, LM and MM), ``markers.xml`` (full-body
     markers on Gait2392 bodies), ``subject.yaml`` and ``demo_truth.yaml``.
     With ``trials``: ``static.trc`` and ``walk<i>.trc`` + ``walk<i>_grf.mot`` +
-    ``walk<i>_grf.xml`` (``walking`` of them) from footms forward kinematics of
+    ``walk<i>_grf.xml`` + ``walk<i>_pressure.npz`` (``walking`` of them) from footms forward kinematics of
     the subject's own model (:func:`truth_model`), the known coordinates in
     ``truth/walk<i>_q.mot``.
     """
@@ -761,7 +899,8 @@ def make_demo_subject(spec: DemoSubjectSpec, folder, *, trials: bool = True, wal
                  "# computed from the procedural bones\n"))
     _write_text(folder / "markers.xml", marker_set_xml(spec.side))
     up_scan = to_scan[:3, :3] @ np.array([0.0, 1.0, 0.0])
-    walks = [f"walk{i + 1}.trc" for i in range(walking)] if trials else []
+    walks = ([{"markers": f"walk{i + 1}.trc", "grf": f"walk{i + 1}_grf.xml", "pressure": f"walk{i + 1}_pressure.npz"}
+              for i in range(walking)] if trials else [])
     doc = {
         "id": spec.id,
         "group": spec.group,
@@ -785,8 +924,10 @@ def make_demo_subject(spec: DemoSubjectSpec, folder, *, trials: bool = True, wal
              "landmarks_model_mm": {k: [round(float(x), 4) for x in v] for k, v in foot.landmarks.items()}}
     if trials:
         from ..io.external_loads import ExternalForce, ExternalLoads, format_external_loads
+        from ..io.pressure import pressure_npz_bytes
         from ..io.storage import format_storage
         from ..io.trc import format_trc
+        from ..kinematics import KinematicModel
 
         tm = truth_model(folder, spec)
         _write_text(folder / "static.trc", format_trc(static_trial(tm, spec.seed + 1), units="mm",
@@ -805,6 +946,16 @@ def make_demo_subject(spec: DemoSubjectSpec, folder, *, trials: bool = True, wal
                 datafile=folder / f"{stem}_grf.mot")
             _write_text(folder / f"{stem}_grf.xml", format_external_loads(loads, folder))
             _write_text(folder / "truth" / f"{stem}_q.mot", format_storage(qtab))
+            km = KinematicModel(tm.model)
+            Q = np.radians(qtab.data[:, 1:])
+            for j, c in enumerate(tm.model.coordinate_names):
+                if tm.model.coordinate(c).motion_type == "translational":
+                    Q[:, j] = qtab.data[:, 1 + j]
+            rec, patched = pressure_trial(tm, Q, qtab.time, grf, name=f"{stem}_pressure", kinematic_model=km)
+            _write_bytes(folder / f"{stem}_pressure.npz", pressure_npz_bytes(rec))
+            info = dict(info, pressure={"grid": list(rec.grid_shape), "sensor_size_m": list(rec.sensor_size),
+                                        "rate_hz": float(rec.rate), "origin_m": [float(x) for x in rec.origin],
+                                        "patched_frames": int(patched)})
             truth["walking"][stem] = info
     _write_text(folder / "demo_truth.yaml", _yaml_text(truth, "# the known truth behind this demo subject\n"))
     return folder

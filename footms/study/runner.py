@@ -38,7 +38,10 @@ pgrf is part of the run, else the trial's own GRF (its ExternalLoads, the
 scanned foot's force on ``calcaneus_<s>``). Walking trials (:func:`walking_trials`)
 are ``.trc`` (GRF: ``<stem>_grf.xml`` + ``<stem>_grf.mot`` next to it) or
 ``.c3d`` (its force plates), or mappings ``{markers: walk1.trc, grf:
-walk1_grf.xml, pressure: walk1_pressure.npz}``. ik, id and so also write
+walk1_grf.xml, pressure: walk1_pressure.npz}``. pgrf writes per trial
+``<stem>_pgrf.mot`` + ``.xml``, with ``pgrf.png`` the partial forces
+(``<stem>_pgrf.png``) and, pressure method, the labelled footprint
+(``<stem>_footprint.png``). ik, id and so also write
 ``<stage>_stride_mean.csv``: the first full stride of each trial (Zeni heel
 strikes of the scanned side), time-normalized and averaged over the trials
 (``gait.trials`` of them). Stage folders are those the stage commands use
@@ -882,6 +885,9 @@ def _pgrf_impl() -> Optional[StageImpl]:
             if cfg["png"]:
                 P.plot_partial_forces(tp.result, out / f"{wt.stem}_pgrf.png",
                                       title=f"{ctx.subject_id} {wt.stem}: partial GRF ({tp.result.method})")
+                if tp.result.method == "pressure":
+                    P.plot_footprint(tp.result, out / f"{wt.stem}_footprint.png", pressure=tp.pressure,
+                                     title=f"{ctx.subject_id} {wt.stem}: labelled footprint (Appendix C)")
             fn = tp.result.force @ tp.result.plane.normal
             tot = float(fn.sum())
             share = "/".join(f"{100 * fn[:, i].sum() / tot:.0f}" if tot > 0 else "0" for i in range(4))
