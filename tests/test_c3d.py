@@ -29,6 +29,13 @@ from click.testing import CliRunner
 
 from conftest import GAIT2392, PIPELINE, SHARED_DATA, need_shared
 from oracle import need_opensim, run_oracle
+from c3d_support import add_analogs as _add_analogs
+from c3d_support import corners as _corners
+from c3d_support import int_param as _int_param
+from c3d_support import model_to_lab as _model_to_lab
+from c3d_support import new_c3d as _new_c3d
+from c3d_support import plate_axes as _plate_axes
+from c3d_support import plate_signals as _plate_signals
 
 from cli.main import main as cli_main
 from footms.io.c3d import cop_and_free_moment, file_groups, plate_wrench, read_c3d
@@ -56,66 +63,6 @@ THRESHOLD = 20.0
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _model_to_lab(v: np.ndarray) -> np.ndarray:
-    """OpenSim (Y up) -> a Z-up lab: lab x = x, lab y = -z, lab z = y."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([v[..., 0], -v[..., 2], v[..., 1]], axis=-1)
-
-
-def _int_param(c: ezc3d.c3d, group: str, name: str, values: np.ndarray) -> None:
-    """An INT parameter (ezc3d's add_parameter would store floats; its plate module wants INT)."""
-    values = np.asarray(values)
-    p = ezc3d.ezc3d.Parameter(name)
-    p.set(ezc3d.ezc3d.VecInt([int(v) for v in values.ravel(order="F")]), list(values.shape))
-    c["parameters"].add_parameter(group, p)
-
-
-def _new_c3d(labels: list[str], points_mm: np.ndarray, rate: float, units: str = "mm") -> ezc3d.c3d:
-    """ezc3d object with markers (N, M, 3) in ``units``; NaN written as invalid."""
-    c = ezc3d.c3d()
-    c["parameters"]["POINT"]["RATE"]["value"] = [rate]
-    c["parameters"]["POINT"]["LABELS"]["value"] = list(labels)
-    c.add_parameter("POINT", "UNITS", [units])
-    n, m, _ = points_mm.shape
-    pts = np.ones((4, m, n))
-    pts[:3] = np.transpose(points_mm, (2, 1, 0))
-    c["data"]["points"] = pts
-    return c
-
-
-def _add_analogs(c: ezc3d.c3d, labels, values: np.ndarray, rate: float, units, scale) -> None:
-    c["parameters"]["ANALOG"]["RATE"]["value"] = [rate]
-    c["parameters"]["ANALOG"]["LABELS"]["value"] = list(labels)
-    c.add_parameter("ANALOG", "UNITS", list(units))
-    c.add_parameter("ANALOG", "SCALE", [float(s) for s in scale])
-    c["data"]["analogs"] = values.T[None, :, :].astype(float)
-
-
-def _plate_axes(kind: str) -> np.ndarray:
-    """Plate axes (columns) in the lab: z down; 'b' is turned 180° about the vertical."""
-    if kind == "a":
-        return np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]]).T
-    return np.array([[-1.0, 0, 0], [0, 1, 0], [0, 0, -1]]).T
-
-
-def _corners(centre_mm: np.ndarray, rp: np.ndarray, a: float, b: float) -> np.ndarray:
-    """(3, 4) corners: 1 at plate (+a,+b), 2 (-a,+b), 3 (-a,-b), 4 (+a,-b)."""
-    local = np.array([[a, b, 0], [-a, b, 0], [-a, -b, 0], [a, -b, 0]], dtype=float)
-    return (centre_mm + local @ rp.T).T
-
-
-def _plate_signals(f_lab, p_lab, t_lab, centre_mm, rp, o_true_mm) -> np.ndarray:
-    """Channels Fx..Mz (N, N·mm) measured by a plate for a GRF at p with free torque t.
-
-    ``o_true_mm``: surface centre minus sensor origin, plate axes.
-    """
-    f_m = -(f_lab @ rp)  # force on the plate, plate axes
-    t_m = -(t_lab @ rp)
-    p_p = (p_lab * 1e3 - centre_mm) @ rp  # mm, z_p = 0 on the surface
-    m_s = np.cross(p_p + o_true_mm, f_m) + t_m * 1e3
-    return np.hstack([f_m, m_s])
 
 
 CAL = np.array(
