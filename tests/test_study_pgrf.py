@@ -276,7 +276,30 @@ def test_pressure_segment_forces_match_the_synthesis_truth(demo_run):
     print(f"segment normal force vs Appendix C truth: max {err.max():.2f} N (peak total {peak:.0f} N); impulse "
           f"shares {np.round(100 * imp_f / imp_f.sum(), 2)} % vs {np.round(100 * imp_t / imp_t.sum(), 2)} %")
     assert np.all(imp_t > 0.03 * imp_t.sum())  # all four segments are loaded
-    assert np.max(np.abs(imp_f - imp_t)) < 0.01 * imp_t.sum()
+    # the stage labels with the model's markers from IK, which differ from the measured ones by about the
+    # marker noise (0.5 mm per axis in the demo trials): the shares may move as much as the labelling here
+    # moves when the measured boundary markers are perturbed by that noise
+    rng = np.random.default_rng(0)
+    band = 0.0
+    for _ in range(40):
+        S2 = np.zeros((rec.n_frames, 4))
+        for run in runs:
+            act = P[run] > 0
+            c = xy[act.any(axis=0)] - xy[act.any(axis=0)].mean(axis=0)
+            u = np.linalg.eigh(c.T @ c)[1][:, -1]
+            k = int(run[int(np.argmax([np.ptp(xy[a] @ u) for a in act]))])
+            j = int(np.argmin(np.abs(trc.time - rec.time[k])))
+            m = {n: rec.to_plate(trc.marker("R" + n)[j] + rng.normal(0.0, 5e-4, 3))[:2] for n in
+                 ("PT", "TN", "MT5B", "MT1B", "MT2B", "MT1", "MT2", "MT5", "HLX")}
+            lab = _appendix_c_labels(xy, m)
+            for i in range(4):
+                S2[run, i] = P[run][:, lab == i].sum(axis=1) * rec.sensor_area
+        st2 = np.column_stack([np.interp(part.time, rec.time, S2[:, i]) for i in range(4)])
+        w2 = st2 / np.where(st2.sum(axis=1) > 0, st2.sum(axis=1), 1.0)[:, None]
+        imp2 = (w2 * tot[:, None])[loaded].sum(axis=0)
+        band = max(band, float(np.max(np.abs(imp2 - imp_t)) / imp_t.sum()))
+    print(f"impulse share change under 0.5 mm marker noise: up to {100 * band:.2f} % of the total")
+    assert np.max(np.abs(imp_f - imp_t)) < max(0.01, band) * imp_t.sum()
     # the stage labels with the model's AFM markers by FK of its IK (sub-mm to ~1 mm from the measured
     # ones used here): sensors on a boundary line may change side, a few % of a frame's load
     assert err.max() < 0.08 * peak

@@ -282,8 +282,8 @@ def _reference_bones() -> dict[str, BoneShape]:
 
 # Landmarks (Table 2.2) as rays: bone, start (local, semi-axis units), direction (local).
 _LANDMARK_RAYS: dict[str, tuple[str, tuple, tuple]] = {
-    "tc_medial": ("talus", (0.05, 0.05, 0.0), (0.12, 0.02, -1.0)),
-    "tc_lateral": ("talus", (-0.05, -0.1, 0.0), (-0.10, -0.25, 1.0)),
+    "tc_medial": ("talus", (0.15, 0.05, 0.0), (0.12, 0.02, -1.0)),
+    "tc_lateral": ("talus", (-0.2, -0.12, 0.0), (-0.10, -0.25, 1.0)),
     "talar_neck_superior": ("talus", (0.55, 0.0, 0.0), (0.0, 1.0, 0.0)),
     "calcaneus_posterolateral_inferior": ("calcaneus", (0.0, 0.0, 0.0), (-1.0, -0.55, 0.75)),
     "sustentaculum_tali_superior": ("calcaneus", (0.25, 0.3, 0.0), (0.0, 0.45, -1.0)),
