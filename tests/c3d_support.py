@@ -79,26 +79,44 @@ def write_plate_c3d(path: Path, marker_names, positions_m: np.ndarray, rate: flo
     type-2 plate (axes 'a': z down) measuring the sum of ``grf_sets`` = [(force, point, torque), ...]
     (model frame, N, m, N m; one set per foot or contact, summed as the plate sees them), analogs at
     ``grf_rate`` (N, N mm)."""
+    return write_plates_c3d(path, marker_names, positions_m, rate, [(grf_sets, centre_mm, half_size_mm)], grf_rate,
+                            o_true_mm=o_true_mm)
+
+
+def write_plates_c3d(path: Path, marker_names, positions_m: np.ndarray, rate: float, plates, grf_rate: float,
+                     events=(), o_true_mm=(0.0, 0.0, -40.0)) -> Path:
+    """As :func:`write_plate_c3d` with several type-2 plates, ``plates`` = [(grf_sets, centre_mm,
+    half_size_mm), ...] (plate k measures the sum of its sets), and ``events`` = [(time s, context,
+    label), ...] (e.g. ``(0.5, "Right", "Foot Strike")``) in the EVENT group."""
     n_frames = positions_m.shape[0]
     ratio = grf_rate / rate
     if abs(ratio - round(ratio)) > 1e-9:
         raise ValueError("the analog rate must be a multiple of the point rate")
     n_an = n_frames * int(round(ratio))
     c = new_c3d(list(marker_names), model_to_lab(positions_m) * 1e3, rate)
-    centre = np.asarray(centre_mm, float)
     rp = plate_axes("a")
-    sig = np.zeros((n_an, 6))
-    for f, p, t in grf_sets:
-        f, p, t = (np.asarray(a, float)[:n_an] for a in (f, p, t))
-        if f.shape[0] < n_an:
-            raise ValueError("the GRF does not cover the marker frames")
-        sig += plate_signals(model_to_lab(f), model_to_lab(p), model_to_lab(t), centre, rp, np.asarray(o_true_mm, float))
-    add_analogs(c, ["Fx1", "Fy1", "Fz1", "Mx1", "My1", "Mz1"], sig, grf_rate, ["N"] * 3 + ["Nmm"] * 3, [1.0] * 6)
-    int_param(c, "FORCE_PLATFORM", "USED", np.array([1]))
-    int_param(c, "FORCE_PLATFORM", "TYPE", np.array([2]))
-    int_param(c, "FORCE_PLATFORM", "CHANNEL", np.arange(1, 7).reshape(6, 1))
-    c.add_parameter("FORCE_PLATFORM", "CORNERS", corners(centre, rp, half_size_mm[0], half_size_mm[1])[:, :, None])
-    c.add_parameter("FORCE_PLATFORM", "ORIGIN", (-np.asarray(o_true_mm, float)).reshape(3, 1))
-    c.add_parameter("FORCE_PLATFORM", "CAL_MATRIX", np.eye(6)[:, :, None])
+    o_true = np.asarray(o_true_mm, float)
+    sigs, corner_list, names = [], [], []
+    for k, (grf_sets, centre_mm, half_size_mm) in enumerate(plates, start=1):
+        centre = np.asarray(centre_mm, float)
+        sig = np.zeros((n_an, 6))
+        for f, p, t in grf_sets:
+            f, p, t = (np.asarray(a, float)[:n_an] for a in (f, p, t))
+            if f.shape[0] < n_an:
+                raise ValueError("the GRF does not cover the marker frames")
+            sig += plate_signals(model_to_lab(f), model_to_lab(p), model_to_lab(t), centre, rp, o_true)
+        sigs.append(sig)
+        corner_list.append(corners(centre, rp, half_size_mm[0], half_size_mm[1]))
+        names += [f"{q}{k}" for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")]
+    n = len(plates)
+    add_analogs(c, names, np.hstack(sigs), grf_rate, (["N"] * 3 + ["Nmm"] * 3) * n, [1.0] * 6 * n)
+    int_param(c, "FORCE_PLATFORM", "USED", np.array([n]))
+    int_param(c, "FORCE_PLATFORM", "TYPE", np.array([2] * n))
+    int_param(c, "FORCE_PLATFORM", "CHANNEL", np.arange(1, 6 * n + 1).reshape(n, 6).T)
+    c.add_parameter("FORCE_PLATFORM", "CORNERS", np.stack(corner_list, axis=2))
+    c.add_parameter("FORCE_PLATFORM", "ORIGIN", np.tile(-o_true.reshape(3, 1), (1, n)))
+    c.add_parameter("FORCE_PLATFORM", "CAL_MATRIX", np.repeat(np.eye(6)[:, :, None], n, axis=2))
+    for t, context, label in events:
+        c.add_event([0, float(t)], context, label)
     c.write(str(path))
     return Path(path)

@@ -1391,6 +1391,21 @@ def _force_grf(force: ExternalForce, data: Table) -> GRF:
     return GRF(data.time.copy(), F, P, np.zeros_like(F) if T is None else T, name=force.name)
 
 
+def _combined_grf(grfs: Sequence[GRF], threshold: float, vertical=(0.0, 1.0, 0.0)) -> GRF:
+    """One load of several forces on one foot (e.g. a C3D's plates the foot stepped on, one set each):
+    their summed force and moment, at the COP on their stance plane (:func:`wrench_to_cop`; held from the
+    nearest loaded sample where the summed normal force is not above ``threshold``, the moment then kept
+    by the torque) with the free moment along the normal. The forces share one clock (one GRF table)."""
+    plane = _stance_plane(grfs, vertical, threshold)
+    F = np.sum([g.force for g in grfs], axis=0)
+    M = np.sum([g.moment_about(plane.origin) for g in grfs], axis=0)
+    P, T = wrench_to_cop(F, M, plane)
+    loaded = F @ plane.normal > threshold
+    P = _hold(P, loaded & np.all(np.isfinite(P), axis=1), plane.origin)
+    T = M - np.cross(P - plane.origin, F)  # the summed moment kept exactly (also at a held COP)
+    return GRF(grfs[0].time.copy(), F, P, T, name="+".join(g.name for g in grfs))
+
+
 def _crop(g: GRF, t0: float, t1: float) -> GRF:
     sel = (g.time >= t0 - 1e-9) & (g.time <= t1 + 1e-9)
     if sel.sum() < 2:
@@ -1411,9 +1426,10 @@ def trial_partial_loads(model, motion, loads: ExternalLoads, data: Table, side: 
                         kinematic_model=None, name: str = "trial") -> TrialPartialLoads:
     """Split the scanned foot's plate GRF of a walking trial into the four segment loads.
 
-    The scanned foot's force is the one ExternalForce of ``loads`` applied to
+    The scanned foot's force is the ExternalForce of ``loads`` applied to
     a body of that foot (``calcaneus_<s>``, any foot segment, or Gait2392's
-    ``calcn_<s>``). ``method``: ``pressure`` (:func:`decompose_pressure`
+    ``calcn_<s>``); several (a C3D's plates the foot stepped on, one force
+    set each) are summed into one load (:func:`_combined_grf`). ``method``: ``pressure`` (:func:`decompose_pressure`
     with ``pressure``, synchronised to the plate by ``sync``: ``contact``
     events, ``none`` = the file's clock), ``kinematic``
     (:func:`kinematic_split`), ``auto`` (pressure when given, else
@@ -1431,17 +1447,19 @@ def trial_partial_loads(model, motion, loads: ExternalLoads, data: Table, side: 
     foot_bodies = {seg + s for seg in ("talus",) + SEGMENTS} | {"calcn" + s, "toes" + s}
     forces = [f for f in loads.forces if f.enabled]
     mine = [f for f in forces if _body_of(f) in foot_bodies]
-    if len(mine) != 1:
+    if not mine:
         raise FootmsInputError(
-            f"{loads.source or 'ExternalLoads'}: {'no' if not mine else len(mine)} ExternalForce on the scanned "
+            f"{loads.source or 'ExternalLoads'}: no ExternalForce on the scanned "
             f"({side}) foot (forces: {', '.join(f'{f.name} on {f.applied_to_body}' for f in forces) or 'none'}); "
-            f"the split needs exactly one (on calcaneus{s})")
-    others = [f for f in forces if f is not mine[0]]
+            f"the split needs one (on calcaneus{s})")
+    others = [f for f in forces if all(f is not m for m in mine)]
     if markers is None:
         markers = model_markers(model, motion, kinematic_model)
     t0, t1 = float(markers.time[0]), float(markers.time[-1])
     notes: list[str] = []
-    g = _force_grf(mine[0], data)
+    g = _force_grf(mine[0], data) if len(mine) == 1 else _combined_grf([_force_grf(f, data) for f in mine], threshold)
+    if len(mine) > 1:
+        notes.append(f"the scanned foot's load is the sum of {len(mine)} forces: {', '.join(f.name for f in mine)}")
     m = method
     if m == "auto":
         m = "pressure" if pressure is not None else "kinematic"

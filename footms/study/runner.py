@@ -37,13 +37,15 @@ forefoot, toes of the scanned foot, the other foot's load on its calcn) when
 pgrf is part of the run, else the trial's own GRF (its ExternalLoads, the
 scanned foot's force on ``calcaneus_<s>``). Walking trials (:func:`walking_trials`)
 are ``.trc`` (GRF: ``<stem>_grf.xml`` + ``<stem>_grf.mot`` next to it) or
-``.c3d`` (its force plates), or mappings ``{markers: walk1.trc, grf:
+``.c3d`` (its force plates, assigned to the feet by contact detection; the
+plates the scanned foot stepped on make its one load), or mappings ``{markers: walk1.trc, grf:
 walk1_grf.xml, pressure: walk1_pressure.npz}``. pgrf writes per trial
 ``<stem>_pgrf.mot`` + ``.xml``, with ``pgrf.png`` the partial forces
 (``<stem>_pgrf.png``) and, pressure method, the labelled footprint
 (``<stem>_footprint.png``). ik, id and so also write
-``<stage>_stride_mean.csv``: the first full stride of each trial (Zeni heel
-strikes of the scanned side), time-normalized and averaged over the trials
+``<stage>_stride_mean.csv``: the first full stride of each trial (between the scanned side's
+``Foot Strike`` events of a .c3d that has them, else Zeni heel strikes of
+that side), time-normalized and averaged over the trials
 (``gait.trials`` of them). Stage folders are those the stage commands use
 (``foot``, ``attach``, ``torsion``, ...), so ``footms torsion`` and the runner
 read the same attach output.
@@ -565,14 +567,15 @@ def _ik_impl() -> Optional[StageImpl]:
         km = KinematicModel(model)
         rms, curves = [], []
         for path in _walking(ctx)[: gait["trials"]]:
-            trial = load_trial(path).markers
+            loaded = load_trial(path)
+            trial = loaded.markers
             res = run_ik(model, trial, setup, on_missing_marker=cfg["on_missing_marker"],
                          gap_fill_frames=int((cfg.get("gap_fill") or {}).get("max_frames", 0)),
                          gap_fill_method=(cfg.get("gap_fill") or {}).get("method"), kinematic_model=km)
             res.name = path.stem
             write_ik_outputs(out, res)
             rms.append(float(np.mean(res.marker_error_rms)))
-            curve = _stride_curve(ctx, trial, res.time, res.q, gait)
+            curve = _stride_curve(ctx, loaded, res.time, res.q, gait)
             if curve is not None:
                 curves.append(curve)
         _write_stride_mean(out / "ik_stride_mean.csv", curves, ["stride_pct"] + [
@@ -583,21 +586,36 @@ def _ik_impl() -> Optional[StageImpl]:
     return StageImpl("footms.analyses.ik.run_ik", inputs, run, applicable)
 
 
+def _scanned_foot_strikes(ctx: RunContext, trial) -> Optional[np.ndarray]:
+    """Times (s) of the scanned side's ``Foot Strike`` events of a C3D trial
+    (:class:`footms.io.trials.Trial`), None when it has none (or is no C3D)."""
+    c3d = getattr(trial, "c3d", None)
+    if c3d is None:
+        return None
+    ev = c3d.events_of("foot_strike", ctx.subject.side)
+    return np.array([e.time for e in ev], dtype=float) if ev else None
+
+
 def _first_stride(ctx: RunContext, trial, gait, within=None) -> Optional[tuple[float, float]]:
-    """(start, end) s of the first full stride of the scanned side: Zeni et al. (2008) heel strikes
-    from the heel/toe markers against the sacrum (``gait`` section), inside ``within``."""
+    """(start, end) s of the first full stride of the scanned side inside ``within``: between the
+    C3D's ``Foot Strike`` events of that side when ``trial`` is a C3D trial that has them, else
+    between Zeni et al. (2008) heel strikes from the heel/toe markers against the sacrum (``gait``
+    section). ``trial``: a :class:`footms.io.trials.Trial` or its MarkerTrial."""
     from ..analyses.signal import cut_strides, zeni_events
 
-    S = _sides(ctx)["{S}"]
-    try:
-        heel = trial.marker(S + gait["heel_marker"])
-        toe = trial.marker(S + gait["toe_marker"])
-        sac = np.nanmean(np.stack([trial.marker(m) for m in gait["sacrum_markers"]]), axis=0)
-        ev = zeni_events(trial.time, heel, toe, sac)
-    except (KeyError, ValueError, FootmsInputError):
-        return None
+    strikes = _scanned_foot_strikes(ctx, trial)
+    if strikes is None:
+        markers = getattr(trial, "markers", trial)
+        S = _sides(ctx)["{S}"]
+        try:
+            heel = markers.marker(S + gait["heel_marker"])
+            toe = markers.marker(S + gait["toe_marker"])
+            sac = np.nanmean(np.stack([markers.marker(m) for m in gait["sacrum_markers"]]), axis=0)
+            strikes = zeni_events(markers.time, heel, toe, sac).heel_strike
+        except (KeyError, ValueError, FootmsInputError):
+            return None
     lo, hi = within if within is not None else (None, None)
-    strides = cut_strides(ev.heel_strike, lo, hi)
+    strides = cut_strides(strikes, lo, hi)
     return strides[0] if strides else None
 
 
@@ -800,9 +818,10 @@ def _stage_loads(ctx: RunContext, stage: str, wt: WalkingTrial, model, filt: Opt
 
 
 def _walking_markers(wt: WalkingTrial):
-    from ..io.trials import read_markers
+    """The trial's markers (a .trc), or the whole C3D trial (markers, events) for the stride events."""
+    from ..io.trials import load_trial, read_markers
 
-    return read_markers(wt.markers)
+    return load_trial(wt.markers) if wt.is_c3d else read_markers(wt.markers)
 
 
 # ----------------------------------------------------------------- export
@@ -993,8 +1012,9 @@ def _so_impl() -> Optional[StageImpl]:
             trial = _walking_markers(wt)
             stride = _first_stride(ctx, trial, gait)
             pad = 0.05  # s beyond the stride, so the time normalisation has both ends
-            t0, t1 = (None, None) if stride is None else (max(stride[0] - pad, float(trial.time[0])),
-                                                           min(stride[1] + pad, float(trial.time[-1])))
+            mt = getattr(trial, "markers", trial).time
+            t0, t1 = (None, None) if stride is None else (max(stride[0] - pad, float(mt[0])),
+                                                           min(stride[1] + pad, float(mt[-1])))
             res = static_optimization(model, ctx.stage_dir("ik") / f"{wt.stem}_ik.mot",
                                       external_loads=loads, loads_data=data, actuators=acts,
                                       cutoff=cfg["lowpass_cutoff_frequency_for_coordinates"], start=t0, end=t1,
