@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
@@ -207,3 +208,29 @@ def test_whole_pipeline_and_a_change_in_the_middle(cohort, tmp_path):
     assert r5.ran == ["id", "so"], r5.table()
     prov = json.loads((deriv / "id" / "provenance.json").read_text())
     assert "pgrf" not in prov["upstream"] and str(sub / "walk1_grf.xml") in prov["inputs"]
+
+
+def test_force_plate_events_are_the_known_heel_strikes(cohort):
+    """gait.events: force_plate takes the strides from the scanned foot's plate contacts: on the demo's
+    trials they are the generator's known heel strikes (demo_truth.yaml), delayed only by the rise of
+    the force to the 20 N threshold (~2 ms) and the 500 Hz sampling."""
+    import yaml as _yaml
+
+    from footms.study.config import load_config
+    from footms.study.runner import RunContext, _first_stride, _plate_strikes, walking_trials
+
+    root = cohort[0]
+    sub = root / "sub-01"
+    known = {k: v["heel_strikes_s"] for k, v in
+             _yaml.safe_load((sub / "demo_truth.yaml").read_text())["walking"].items()}
+    cfg = load_config(None, {"gait": {"events": "force_plate"}})
+    ctx = RunContext(sub.resolve(), cfg, root / "derivatives" / "footms" / "sub-01")
+    wts = walking_trials(ctx)
+    assert wts
+    for wt in wts:
+        hs = _plate_strikes(ctx, wt)
+        ref = np.asarray(known[wt.stem])
+        assert hs is not None and hs.shape == ref.shape
+        assert np.all(hs >= ref - 1e-9) and np.all(hs - ref < 0.006), (wt.stem, hs, ref)
+        st = _first_stride(ctx, None, ctx.section("gait"), wt=wt)
+        assert st == pytest.approx((hs[0], hs[1]))

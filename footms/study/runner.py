@@ -548,7 +548,10 @@ def _ik_impl() -> Optional[StageImpl]:
         return None if _walking(ctx) else "no walking trials (subject.yaml trials.walking)"
 
     def inputs(ctx: RunContext):
-        return [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"] + _walking(ctx)
+        files = [ctx.stage_dir("scale") / f"{ctx.subject_id}_scaled.osim"] + _walking(ctx)
+        if ctx.section("gait")["events"] == "force_plate":  # the stride curves then come from the GRF
+            files += [f for wt in walking_trials(ctx) for f in wt.files() if f not in files]
+        return files
 
     def run(ctx: RunContext, out: Path) -> str:
         from ..analyses.ik import run_ik, write_ik_outputs
@@ -566,7 +569,8 @@ def _ik_impl() -> Optional[StageImpl]:
 
         km = KinematicModel(model)
         rms, curves = [], []
-        for path in _walking(ctx)[: gait["trials"]]:
+        for wt in walking_trials(ctx):
+            path = wt.markers
             loaded = load_trial(path)
             trial = loaded.markers
             res = run_ik(model, trial, setup, on_missing_marker=cfg["on_missing_marker"],
@@ -575,7 +579,7 @@ def _ik_impl() -> Optional[StageImpl]:
             res.name = path.stem
             write_ik_outputs(out, res)
             rms.append(float(np.mean(res.marker_error_rms)))
-            curve = _stride_curve(ctx, loaded, res.time, res.q, gait)
+            curve = _stride_curve(ctx, loaded, res.time, res.q, gait, wt=wt)
             if curve is not None:
                 curves.append(curve)
         _write_stride_mean(out / "ik_stride_mean.csv", curves, ["stride_pct"] + [
@@ -596,14 +600,51 @@ def _scanned_foot_strikes(ctx: RunContext, trial) -> Optional[np.ndarray]:
     return np.array([e.time for e in ev], dtype=float) if ev else None
 
 
-def _first_stride(ctx: RunContext, trial, gait, within=None) -> Optional[tuple[float, float]]:
+def _plate_strikes(ctx: RunContext, wt: "WalkingTrial") -> Optional[np.ndarray]:
+    """Initial contacts (s) of the scanned foot from its plate force: upward crossings of
+    ``pgrf.threshold_n`` by the vertical (model y) force summed over the forces on that foot, each
+    contact lasting at least 50 ms. None without force data or contacts."""
+    from ..foot.segments import side_suffix
+    from ..io.external_loads import load_external_forces
+
+    class _Bodies:  # _trial_loads only asks the model which calcaneus body it has
+        bodies = ()
+
+    loads, data = _trial_loads(wt, _Bodies(), ctx.subject.side)
+    if loads is None:
+        return None
+    s = side_suffix(ctx.subject.side)
+    feet = {b + s for b in ("calcn", "calcaneus", "talus", "midfoot", "forefoot", "toes")}
+    mine = [f.name for f in loads.forces if f.enabled and f.applied_to_body.rstrip("/").rsplit("/", 1)[-1] in feet]
+    if not mine:
+        return None
+    forces = load_external_forces(loads, data)
+    fy = sum(forces[n].force[:, 1] for n in mine)
+    t = data.time
+    on = np.nan_to_num(fy) > float(ctx.section("pgrf")["threshold_n"])
+    ups = np.flatnonzero(np.diff(on.astype(int)) == 1) + 1
+    downs = np.flatnonzero(np.diff(on.astype(int)) == -1) + 1
+    strikes = []
+    for u in ups:
+        nxt = downs[downs > u]
+        if nxt.size == 0 or t[nxt[0]] - t[u] >= 0.05:  # a contact still on at the end counts
+            strikes.append(float(t[u]))
+    return np.array(strikes, dtype=float) if strikes else None
+
+
+def _first_stride(ctx: RunContext, trial, gait, within=None, wt: Optional["WalkingTrial"] = None
+                  ) -> Optional[tuple[float, float]]:
     """(start, end) s of the first full stride of the scanned side inside ``within``: between the
-    C3D's ``Foot Strike`` events of that side when ``trial`` is a C3D trial that has them, else
-    between Zeni et al. (2008) heel strikes from the heel/toe markers against the sacrum (``gait``
-    section). ``trial``: a :class:`footms.io.trials.Trial` or its MarkerTrial."""
+    C3D's ``Foot Strike`` events of that side when ``trial`` is a C3D trial that has them, else, with
+    ``gait.events: force_plate``, between the scanned foot's plate contacts (:func:`_plate_strikes`;
+    ``wt`` gives the trial's GRF), else between Zeni et al. (2008) heel strikes from the heel/toe
+    markers against the sacrum (``gait`` section). ``trial``: a :class:`footms.io.trials.Trial` or
+    its MarkerTrial."""
     from ..analyses.signal import cut_strides, zeni_events
 
     strikes = _scanned_foot_strikes(ctx, trial)
+    if strikes is None and gait["events"] == "force_plate" and wt is not None:
+        strikes = _plate_strikes(ctx, wt)
     if strikes is None:
         markers = getattr(trial, "markers", trial)
         S = _sides(ctx)["{S}"]
@@ -619,12 +660,13 @@ def _first_stride(ctx: RunContext, trial, gait, within=None) -> Optional[tuple[f
     return strides[0] if strides else None
 
 
-def _stride_curve(ctx: RunContext, trial, time, values, gait) -> Optional[np.ndarray]:
+def _stride_curve(ctx: RunContext, trial, time, values, gait, wt: Optional["WalkingTrial"] = None
+                  ) -> Optional[np.ndarray]:
     """``values`` at ``time`` over the first full stride, time-normalised to ``gait.normalise_points``
     (0-100 %); None when no full stride is found."""
     from ..analyses.signal import time_normalise
 
-    stride = _first_stride(ctx, trial, gait, (float(time[0]), float(time[-1])))
+    stride = _first_stride(ctx, trial, gait, (float(time[0]), float(time[-1])), wt=wt)
     if stride is None:
         return None
     return time_normalise(time, values, stride[0], stride[1], gait["normalise_points"])
@@ -974,7 +1016,7 @@ def _id_impl() -> Optional[StageImpl]:
             n += 1
             trial = _walking_markers(wt)
             curve = _stride_curve(ctx, trial, res.time, res.forces if hasattr(res, "forces") else
-                                  np.column_stack([res.column(l) for l in res.labels]), gait)
+                                  np.column_stack([res.column(l) for l in res.labels]), gait, wt=wt)
             if curve is not None:
                 curves.append(curve / ctx.subject.body_mass)
         if labels is not None:
@@ -1010,7 +1052,7 @@ def _so_impl() -> Optional[StageImpl]:
             loads, data, src = _stage_loads(ctx, "so", wt, model)
             used.add(src)
             trial = _walking_markers(wt)
-            stride = _first_stride(ctx, trial, gait)
+            stride = _first_stride(ctx, trial, gait, wt=wt)
             pad = 0.05  # s beyond the stride, so the time normalisation has both ends
             mt = getattr(trial, "markers", trial).time
             t0, t1 = (None, None) if stride is None else (max(stride[0] - pad, float(mt[0])),
@@ -1024,7 +1066,7 @@ def _so_impl() -> Optional[StageImpl]:
             names = res.muscle_names
             infeasible += len(res.infeasible)
             n += 1
-            curve = _stride_curve(ctx, trial, res.time, res.activations, gait)
+            curve = _stride_curve(ctx, trial, res.time, res.activations, gait, wt=wt)
             if curve is not None:
                 curves.append(curve)
         if names is not None:
