@@ -64,8 +64,22 @@ class IKCoordinateTask:
     value: float = 0.0
 
 
+class IKTaskList:
+    """``marker_tasks`` and ``coordinate_tasks`` of a ``tasks`` list (an OpenSim IKTaskSet)."""
+
+    tasks: list
+
+    @property
+    def marker_tasks(self) -> list[IKMarkerTask]:
+        return [t for t in self.tasks if isinstance(t, IKMarkerTask)]
+
+    @property
+    def coordinate_tasks(self) -> list[IKCoordinateTask]:
+        return [t for t in self.tasks if isinstance(t, IKCoordinateTask)]
+
+
 @dataclass
-class IKSetup:
+class IKSetup(IKTaskList):
     """Settings of an OpenSim ``InverseKinematicsTool`` (or footms YAML ``ik:``).
 
     Attributes
@@ -105,13 +119,6 @@ class IKSetup:
     options: dict = field(default_factory=dict)
     source: Optional[Path] = None
 
-    @property
-    def marker_tasks(self) -> list[IKMarkerTask]:
-        return [t for t in self.tasks if isinstance(t, IKMarkerTask)]
-
-    @property
-    def coordinate_tasks(self) -> list[IKCoordinateTask]:
-        return [t for t in self.tasks if isinstance(t, IKCoordinateTask)]
 
     def marker_weights(self) -> dict[str, float]:
         """``{marker: weight}`` of the applied marker tasks (what OpenSim tracks)."""

@@ -20,7 +20,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from footms.io.errors import FootmsInputError
-from footms.io.setup_xml import IKCoordinateTask, IKMarkerTask, read_yaml_section
+from footms.io.setup_xml import IKTaskList, read_yaml_section
 
 __all__ = [
     "Measurement",
@@ -96,7 +96,7 @@ class ModelScalerSettings:
 
 
 @dataclass
-class MarkerPlacerSettings:
+class MarkerPlacerSettings(IKTaskList):
     """Settings of OpenSim's ``MarkerPlacer``.
 
     ``tasks`` are :class:`~footms.io.setup_xml.IKMarkerTask` and
@@ -127,14 +127,6 @@ class MarkerPlacerSettings:
     move_model_markers: bool = True
     solver: str = "opensim"
     accuracy: float = 1e-4
-
-    @property
-    def marker_tasks(self) -> list[IKMarkerTask]:
-        return [t for t in self.tasks if isinstance(t, IKMarkerTask)]
-
-    @property
-    def coordinate_tasks(self) -> list[IKCoordinateTask]:
-        return [t for t in self.tasks if isinstance(t, IKCoordinateTask)]
 
 
 @dataclass
