@@ -251,3 +251,32 @@ def test_mann_whitney_flags_the_inversion(cohort):
     assert row["p"] == pytest.approx(2 / 70)  # complete separation, 4 vs 4, two-sided exact
     assert row["significant"] and row["difference"] > 3.0
     assert stats.set_index("quantity").loc["talocrural frontal", "p"] > 0.05  # the talus was not deformed
+
+
+def test_the_main_job_demo_study_end_to_end(tmp_path):
+    """README's main job: configs/demo_study.yaml (every stage, 8 subjects, generated on first use) runs
+    end to end, writes the report, and the exact Mann-Whitney test flags the calcaneal inversion (4 vs 4,
+    complete separation: p = 2/70 two-sided); the distal foot joints carry load (partial GRFs)."""
+    import pandas as pd
+    import yaml
+
+    repo = Path(__file__).resolve().parents[1]
+    doc = yaml.safe_load((repo / "configs" / "demo_study.yaml").read_text())
+    doc["subjects_dir"] = str(tmp_path / "out" / "demo")
+    doc["config"] = str(repo / "configs" / "default.yaml")
+    study = tmp_path / "demo_study.yaml"
+    study.write_text(yaml.safe_dump(doc, sort_keys=False))
+    tic = time.perf_counter()
+    res = CliRunner().invoke(main, ["study", str(study), "-q"], catch_exceptions=False)
+    print(f"demo study: {time.perf_counter() - tic:.1f} s")
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "out" / "demo" / "derivatives" / "footms" / "demo"
+    assert f"report: {out / 'report.html'}" in res.output and (out / "report.html").is_file()
+    stats = pd.read_csv(out / "axes_stats.csv").set_index("quantity")
+    assert stats.loc["subtalar frontal", "p"] == pytest.approx(2 / 70)
+    assert bool(stats.loc["subtalar frontal", "significant"])
+    for sub in [f"sub-0{i}" for i in range(1, 9)]:
+        idm = pd.read_csv(out.parent / sub / "id" / "id_stride_mean.csv")
+        s = "l" if sub == "sub-08" else "r"
+        assert idm[f"lisfranc_angle_{s}_moment_per_kg"].abs().max() > 0.05, sub  # loaded by the partial GRF
+        assert (out.parent / sub / "export" / f"{sub}.osim").is_file()
