@@ -761,7 +761,7 @@ def _fk_markers(model: Model, ik_p, kin_p: Table):
 def _loads_of(trial: TrialFiles, model: Model, side: str, markers, span: tuple[float, float],
               grf_cutoff: Optional[float], threshold: float) -> _Loads:
     """Step 3: filtered GRFs, the kinematic split of the personalized side, loads of both models."""
-    from footms.analyses.pgrf import SEGMENTS, _stance_plane, filter_grf, kinematic_split
+    from footms.analyses.pgrf import SEGMENTS, filter_grf, kinematic_split, stance_plane
     from footms.foot.segments import side_suffix
 
     s = side_suffix(side)
@@ -769,8 +769,8 @@ def _loads_of(trial: TrialFiles, model: Model, side: str, markers, span: tuple[f
     ext = read_external_loads(trial.external_loads)
     data = read_storage(ext.datafile)
     g_me, g_other = grf_of_body(ext, data, "calcn" + s), grf_of_body(ext, data, "calcn" + o)
-    plane_me = _stance_plane([g_me], (0.0, 1.0, 0.0), threshold)
-    plane_o = _stance_plane([g_other], (0.0, 1.0, 0.0), threshold)
+    plane_me = stance_plane([g_me], (0.0, 1.0, 0.0), threshold)
+    plane_o = stance_plane([g_other], (0.0, 1.0, 0.0), threshold)
     c_me = _crop(filter_grf(g_me, plane_me, grf_cutoff, 2, threshold), *span)
     c_o = _crop(filter_grf(g_other, plane_o, grf_cutoff, 2, threshold), *span)
     with warnings.catch_warnings():

@@ -1,0 +1,214 @@
+"""The split of a walking trial of a model: the scanned foot's plate load into segment loads, as ExternalLoads.
+
+Part of :mod:`footms.analyses.pgrf` (units and frames: see there)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from footms.io.errors import FootmsInputError
+from footms.io.external_loads import ExternalForce, ExternalLoads, write_external_loads
+from footms.io.pressure import PressureRecording
+from footms.io.storage import Table, write_mot
+
+from .base import GRF, Plane, SEGMENTS, _hold, filter_grf, wrench_to_cop
+from .result import PartialGRF
+from .by_pressure import decompose_pressure
+from .by_kinematics import stance_plane, kinematic_split
+
+
+# ====================================================================== a walking trial of a model
+@dataclass
+class TrialPartialLoads:
+    """The partial loads of one walking trial, ready for ID/SO (:func:`trial_partial_loads`).
+
+    ``loads`` applies the four segment loads of the scanned foot to
+    ``calcaneus``/``midfoot``/``forefoot``/``toes`` ``_<s>`` and keeps every
+    other force of the trial (the other foot's, on its ``calcn``) on its
+    body; ``data`` holds their columns (segment sets ``<segment>_ground_*``,
+    the others ``<body>_ground_*``), already low-passed (``result.total`` is
+    the filtered plate GRF the partial loads add up to).
+    """
+
+    result: PartialGRF
+    loads: ExternalLoads
+    data: Table
+    pressure: Optional[PressureRecording] = None
+    notes: list[str] = field(default_factory=list)
+
+    def write(self, folder, stem: str) -> tuple[Path, Path]:
+        """``<stem>_pgrf.mot`` and ``<stem>_pgrf.xml`` (OpenSim ExternalLoads, datafile relative)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        mot = write_mot(folder / f"{stem}_pgrf.mot", self.data)
+        loads = ExternalLoads(name=self.loads.name, forces=list(self.loads.forces), datafile=mot)
+        xml = write_external_loads(folder / f"{stem}_pgrf.xml", loads)
+        return mot, xml
+
+
+def model_markers(model, motion, kinematic_model=None):
+    """The model's markers (the AFM virtual markers included) by forward kinematics of a motion.
+
+    ``motion``: an IK output (.mot/.sto path or :class:`~footms.io.storage.Table`,
+    unfiltered). Returns a :class:`footms.io.trc.MarkerTrial` (ground, m) at
+    the motion's times (as :mod:`footms.analyses.personalized_so` does).
+    """
+    from footms.analyses.inverse_dynamics import _kinematics, _read_motion
+    from footms.io.trc import MarkerTrial
+
+    table = motion if isinstance(motion, Table) else _read_motion(motion, model)
+    t, q, _, _ = _kinematics(model, table, -1.0, -math.inf, math.inf)
+    if kinematic_model is None:
+        from footms.kinematics import KinematicModel
+
+        kinematic_model = KinematicModel(model)
+    P = kinematic_model.marker_positions(q)
+    return MarkerTrial(time=t, frames=np.arange(1, t.size + 1), marker_names=list(kinematic_model.marker_names),
+                       positions=P, rate=float(1.0 / np.median(np.diff(t))), source=Path(f"{model.name} FK"))
+
+
+def _body_of(force: ExternalForce) -> str:
+    return force.applied_to_body.rstrip("/").rsplit("/", 1)[-1]
+
+
+def _force_grf(force: ExternalForce, data: Table) -> GRF:
+    def cols(stem: Optional[str], required: bool) -> Optional[np.ndarray]:
+        if not stem:
+            return None
+        names = [f"{stem}{a}" for a in "xyz"]
+        miss = [c for c in names if c not in data.columns]
+        if miss:
+            if not required:
+                return None
+            raise FootmsInputError(f"{data.source or 'force data'}: no column(s) {', '.join(miss)} of "
+                                   f"ExternalForce {force.name}")
+        return np.column_stack([data.column(c) for c in names])
+
+    if force.force_expressed_in_body != "ground" or (force.point_identifier and
+                                                     force.point_expressed_in_body != "ground"):
+        raise FootmsInputError(f"ExternalForce {force.name}: the split needs force and point expressed in ground")
+    F = cols(force.force_identifier, True)
+    P = cols(force.point_identifier, True)
+    T = cols(force.torque_identifier, False)
+    return GRF(data.time.copy(), F, P, np.zeros_like(F) if T is None else T, name=force.name)
+
+
+def _combined_grf(grfs: Sequence[GRF], threshold: float, vertical=(0.0, 1.0, 0.0)) -> GRF:
+    """One load of several forces on one foot (e.g. a C3D's plates the foot stepped on, one set each):
+    their summed force and moment, at the COP on their stance plane (:func:`wrench_to_cop`; held from the
+    nearest loaded sample where the summed normal force is not above ``threshold``, the moment then kept
+    by the torque) with the free moment along the normal. The forces share one clock (one GRF table)."""
+    plane = stance_plane(grfs, vertical, threshold)
+    F = np.sum([g.force for g in grfs], axis=0)
+    M = np.sum([g.moment_about(plane.origin) for g in grfs], axis=0)
+    P, T = wrench_to_cop(F, M, plane)
+    loaded = F @ plane.normal > threshold
+    P = _hold(P, loaded & np.all(np.isfinite(P), axis=1), plane.origin)
+    T = M - np.cross(P - plane.origin, F)  # the summed moment kept exactly (also at a held COP)
+    return GRF(grfs[0].time.copy(), F, P, T, name="+".join(g.name for g in grfs))
+
+
+def _crop(g: GRF, t0: float, t1: float) -> GRF:
+    sel = (g.time >= t0 - 1e-9) & (g.time <= t1 + 1e-9)
+    if sel.sum() < 2:
+        raise FootmsInputError(f"GRF {g.name!r} ({g.time[0]:.3f}-{g.time[-1]:.3f} s) does not overlap the motion "
+                               f"({t0:.3f}-{t1:.3f} s)")
+    return GRF(g.time[sel], g.force[sel], g.point[sel], g.torque[sel], name=g.name)
+
+
+def _set_columns(prefix: str) -> list[str]:
+    return ([f"{prefix}ground_force_v{a}" for a in "xyz"] + [f"{prefix}ground_force_p{a}" for a in "xyz"]
+            + [f"{prefix}ground_torque_{a}" for a in "xyz"])
+
+
+def trial_partial_loads(model, motion, loads: ExternalLoads, data: Table, side: str, *,
+                        method: str = "auto", pressure: Optional[PressureRecording] = None,
+                        cutoff: Optional[float] = 6.0, order: int = 2, threshold: float = 20.0,
+                        transition: float = 0.01, sync: str = "contact", markers=None,
+                        kinematic_model=None, name: str = "trial") -> TrialPartialLoads:
+    """Split the scanned foot's plate GRF of a walking trial into the four segment loads.
+
+    The scanned foot's force is the ExternalForce of ``loads`` applied to
+    a body of that foot (``calcaneus_<s>``, any foot segment, or Gait2392's
+    ``calcn_<s>``); several (a C3D's plates the foot stepped on, one force
+    set each) are summed into one load (:func:`_combined_grf`). ``method``: ``pressure`` (:func:`decompose_pressure`
+    with ``pressure``, synchronised to the plate by ``sync``: ``contact``
+    events, ``none`` = the file's clock), ``kinematic``
+    (:func:`kinematic_split`), ``auto`` (pressure when given, else
+    kinematic). The boundaries come from ``markers`` (default: the model's
+    AFM virtual markers by forward kinematics of ``motion``,
+    :func:`model_markers`). The plate GRF (and each other force) is
+    low-passed with :func:`filter_grf` (``cutoff`` Hz, None: none) over the
+    whole record, then cut to the motion's time span.
+    """
+    from footms.foot.segments import side_suffix
+
+    if method not in ("auto", "pressure", "kinematic"):
+        raise FootmsInputError(f"pgrf method {method!r}: use auto, pressure or kinematic")
+    s = side_suffix(side)
+    foot_bodies = {seg + s for seg in ("talus",) + SEGMENTS} | {"calcn" + s, "toes" + s}
+    forces = [f for f in loads.forces if f.enabled]
+    mine = [f for f in forces if _body_of(f) in foot_bodies]
+    if not mine:
+        raise FootmsInputError(
+            f"{loads.source or 'ExternalLoads'}: no ExternalForce on the scanned "
+            f"({side}) foot (forces: {', '.join(f'{f.name} on {f.applied_to_body}' for f in forces) or 'none'}); "
+            f"the split needs one (on calcaneus{s})")
+    others = [f for f in forces if all(f is not m for m in mine)]
+    if markers is None:
+        markers = model_markers(model, motion, kinematic_model)
+    t0, t1 = float(markers.time[0]), float(markers.time[-1])
+    notes: list[str] = []
+    g = _force_grf(mine[0], data) if len(mine) == 1 else _combined_grf([_force_grf(f, data) for f in mine], threshold)
+    if len(mine) > 1:
+        notes.append(f"the scanned foot's load is the sum of {len(mine)} forces: {', '.join(f.name for f in mine)}")
+    m = method
+    if m == "auto":
+        m = "pressure" if pressure is not None else "kinematic"
+    if m == "pressure":
+        if pressure is None:
+            raise FootmsInputError(f"{name}: pgrf method pressure needs a pressure recording (trials: "
+                                   "{markers: ..., pressure: FILE} or <trial>_pressure.npz)")
+        if sync == "contact":
+            from footms.io.pressure import synchronise_pressure
+
+            pressure, sres = synchronise_pressure(pressure, grf_time=g.time, grf_normal=g.force @ pressure.normal,
+                                                  threshold=threshold)
+            notes.append(f"pressure synchronised by {sres.method}: offset {sres.offset:+.4f} s")
+        # filter the whole record, then cut to the motion (as the kinematic method does): filtering the
+        # cut record would change the filter's end transients where the cut falls inside a contact
+        filt = _crop(filter_grf(g, Plane.of_pressure(pressure), cutoff, order, threshold), t0, t1)
+        res = decompose_pressure(pressure, markers, filt, side=side, cutoff=None, order=order,
+                                 threshold=threshold)
+    else:
+        plane = stance_plane([g], (0.0, 1.0, 0.0), threshold)
+        filt = _crop(filter_grf(g, plane, cutoff, order, threshold), t0, t1)
+        res = kinematic_split(filt, markers, side=side, cutoff=None, order=order, threshold=threshold,
+                              transition=transition)
+    segs = list(SEGMENTS)
+    tab = res.table(segs)
+    cols, blocks = list(tab.columns), [tab.data]
+    out_forces = list(res.external_loads(side, segments=segs, name=f"{name}_pgrf").forces)
+    for f in others:
+        og = _force_grf(f, data)
+        try:
+            og = filter_grf(og, stance_plane([og], (0.0, 1.0, 0.0), threshold), cutoff, order, threshold)
+        except FootmsInputError:  # never loaded: zero
+            og = GRF(og.time, np.zeros_like(og.force), np.zeros_like(og.point), np.zeros_like(og.torque), og.name)
+        og = GRF(res.time, *(np.column_stack([np.interp(res.time, og.time, a[:, k]) for k in range(3)])
+                             for a in (og.force, og.point, og.torque)), name=og.name)
+        prefix = f"{_body_of(f)}_"
+        cols += _set_columns(prefix)
+        blocks.append(np.hstack([og.force, og.point, og.torque]))
+        out_forces.append(ExternalForce(name=f.name, applied_to_body=f.applied_to_body,
+                                        force_expressed_in_body="ground", point_expressed_in_body="ground",
+                                        force_identifier=f"{prefix}ground_force_v",
+                                        point_identifier=f"{prefix}ground_force_p",
+                                        torque_identifier=f"{prefix}ground_torque_"))
+    table = Table(columns=cols, data=np.hstack(blocks), name=f"{name} partial GRF", in_degrees=False)
+    out = ExternalLoads(name=f"{name}_pgrf", forces=out_forces)
+    return TrialPartialLoads(res, out, table, pressure, notes + list(res.notes))
