@@ -744,18 +744,9 @@ def _kinematics_of(model: Model, scaled: Model, trial: TrialFiles, s: str, compa
 
 def _fk_markers(model: Model, ik_p, kin_p: Table):
     """The model's markers (incl. the AFM virtual markers) by forward kinematics of every frame."""
-    from footms.io.trc import MarkerTrial
-    from footms.kinematics import KinematicModel
+    from footms.analyses.pgrf.trial import markers_by_fk, model_markers
 
-    if ik_p is not None:
-        t, q = ik_p.time, ik_p.q
-    else:
-        from footms.analyses.inverse_dynamics import _kinematics
-
-        t, q, _, _ = _kinematics(model, kin_p, -1.0, -math.inf, math.inf)
-    P = KinematicModel(model).marker_positions(q)
-    return MarkerTrial(time=t, frames=np.arange(1, t.size + 1), marker_names=list(model.markers), positions=P,
-                       rate=float(1.0 / np.median(np.diff(t))), source=Path(f"{model.name} FK"))
+    return markers_by_fk(model, ik_p.time, ik_p.q) if ik_p is not None else model_markers(model, kin_p)
 
 
 def _loads_of(trial: TrialFiles, model: Model, side: str, markers, span: tuple[float, float],

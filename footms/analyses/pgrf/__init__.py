@@ -105,7 +105,7 @@ from .by_pressure import decompose_pressure, footprint_markers
 from .by_kinematics import kinematic_split, stance_plane
 from .by_plates import split_plates
 from .plots import plot_footprint, plot_partial_forces
-from .trial import TrialPartialLoads, model_markers, trial_partial_loads
+from .trial import TrialPartialLoads, markers_by_fk, model_markers, trial_partial_loads
 
 __all__ = [
     "SEGMENTS",
@@ -129,6 +129,7 @@ __all__ = [
     "plot_partial_forces",
     "plot_footprint",
     "model_markers",
+    "markers_by_fk",
     "trial_partial_loads",
     "TrialPartialLoads",
     "AFM_MARKERS",

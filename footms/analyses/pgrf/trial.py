@@ -55,17 +55,25 @@ def model_markers(model, motion, kinematic_model=None):
 
     ``motion``: an IK output (.mot/.sto path or :class:`~footms.io.storage.Table`,
     unfiltered). Returns a :class:`footms.io.trc.MarkerTrial` (ground, m) at
-    the motion's times (as :mod:`footms.analyses.personalized_so` does).
+    the motion's times.
     """
     from footms.analyses.inverse_dynamics import _kinematics, _read_motion
-    from footms.io.trc import MarkerTrial
 
     table = motion if isinstance(motion, Table) else _read_motion(motion, model)
     t, q, _, _ = _kinematics(model, table, -1.0, -math.inf, math.inf)
+    return markers_by_fk(model, t, q, kinematic_model)
+
+
+def markers_by_fk(model, time, q, kinematic_model=None):
+    """The model's markers at coordinates ``q`` (frames x coordinates, SI) and ``time`` (s), as a
+    :class:`footms.io.trc.MarkerTrial` in ground, m."""
+    from footms.io.trc import MarkerTrial
+
     if kinematic_model is None:
         from footms.kinematics import KinematicModel
 
         kinematic_model = KinematicModel(model)
+    t = np.asarray(time, float)
     P = kinematic_model.marker_positions(q)
     return MarkerTrial(time=t, frames=np.arange(1, t.size + 1), marker_names=list(kinematic_model.marker_names),
                        positions=P, rate=float(1.0 / np.median(np.diff(t))), source=Path(f"{model.name} FK"))
