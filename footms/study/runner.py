@@ -607,10 +607,7 @@ def _plate_strikes(ctx: RunContext, wt: "WalkingTrial") -> Optional[np.ndarray]:
     from ..foot.segments import side_suffix
     from ..io.external_loads import load_external_forces
 
-    class _Bodies:  # _trial_loads only asks the model which calcaneus body it has
-        bodies = ()
-
-    loads, data = _trial_loads(wt, _Bodies(), ctx.subject.side)
+    loads, data = _trial_loads(wt, None, ctx.subject.side)
     if loads is None:
         return None
     s = side_suffix(ctx.subject.side)
@@ -790,7 +787,8 @@ def walking_trials(ctx: RunContext) -> list[WalkingTrial]:
 
 def _trial_loads(wt: WalkingTrial, model, side: str):
     """(ExternalLoads, data Table) of a trial's GRF, or (None, None); a force on Gait2392's
-    ``calcn_<s>`` goes to the personalized ``calcaneus_<s>`` when the model has no ``calcn_<s>``."""
+    ``calcn_<s>`` goes to the personalized ``calcaneus_<s>`` when ``model`` has no ``calcn_<s>``
+    (``model`` None: the forces stay where the file puts them)."""
     from ..foot.segments import side_suffix
     from ..io.external_loads import read_external_loads
     from ..io.storage import read_storage
@@ -808,7 +806,7 @@ def _trial_loads(wt: WalkingTrial, model, side: str):
         loads = read_external_loads(wt.loads, require_datafile=wt.data is None)
         data = read_storage(wt.data if wt.data is not None else loads.datafile)
     sfx = side_suffix(side)
-    if f"calcn{sfx}" not in model.bodies and f"calcaneus{sfx}" in model.bodies:
+    if model is not None and f"calcn{sfx}" not in model.bodies and f"calcaneus{sfx}" in model.bodies:
         for f in loads.forces:
             if f.applied_to_body.rstrip("/").rsplit("/", 1)[-1] == f"calcn{sfx}":
                 f.applied_to_body = f"calcaneus{sfx}"
