@@ -10,6 +10,8 @@ following the target.
 from __future__ import annotations
 
 import math
+import os
+import shutil
 
 import pytest
 
@@ -63,3 +65,25 @@ def test_calibration_refuses_what_it_cannot_fit():
         calibrate(m, t, {"q7": y["q1"]}, [CalibrationParameter("r1", "stiffness")])
     with pytest.raises(ValueError, match="uniform"):
         calibrate(m, [0.0, 0.01, 0.03, 0.04], y, [CalibrationParameter("r1", "stiffness")])
+
+
+@pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None and shutil.which("gcc") is None,
+                    reason="needs a C compiler (native code)")
+def test_calibration_with_native_code_in_the_cache(monkeypatch, tmp_path):
+    """footms' default where a compiler exists puts native code of the inverse dynamics in the cache
+    (FOOTMS_NATIVE); native code has no derivatives, but IDAS and the shooting calibration differentiate
+    the forward dynamics' residual built from it. With native code compiled now (sync) the fit must
+    still recover the known parameters (regression: "Derivatives cannot be calculated for
+    inverse_dynamics" stopped every calibration once the background compile had finished)."""
+    monkeypatch.setenv("FOOTMS_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("FOOTMS_NATIVE", "sync")
+    m = _model()
+    res = ForwardDynamics(m).simulate({"q1": 0.8, "q2": -0.3}, None, (0, 0.3), 0.01, accuracy=1e-10)
+    fd = ForwardDynamics(m)
+    assert fd.dynamics.function.class_name() == "External"  # the cache holds native code now
+    params = [CalibrationParameter("r1", "stiffness", 60.0), CalibrationParameter("r1", "damping", 0.8)]
+    cal = calibrate(m, res.time, {"q1": res.coordinate("q1"), "q2": res.coordinate("q2")}, params,
+                    u0={"q1": 0.0, "q2": 0.0}, scheme="shooting", forward_accuracy=1e-10)
+    assert cal.success, cal.status
+    for k, v in cal.parameters.items():
+        assert v == pytest.approx(TRUE[k], rel=0.02)

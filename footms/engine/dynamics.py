@@ -215,21 +215,29 @@ class Dynamics:
     # ------------------------------------------------------------ compiled
     def _function(self, key: str, build, native: bool = False) -> ca.Function:
         """The function ``key``: built once per process, from the on-disk cache across processes."""
-        f = self._cache.get(key)
+        f = self._cache.get((key, native))
         if f is None:
             content = (self.km.digest, "Dynamics", key, model_digest(self.loads), self.gravity)
             f = cached_function(build, content, native=native)
-            self._cache[key] = f
+            self._cache[(key, native)] = f
         return f
+
+    def _id_build(self) -> ca.Function:
+        tau = self._tau_expr(self.gravity, True)
+        return ca.Function("inverse_dynamics", [self.km.q, self.u, self.udot, self.ext], [tau],
+                           ["q", "u", "udot", "ext"], ["tau"])
 
     @property
     def function(self) -> ca.Function:
-        """Compiled ``(q, u, udot, ext) -> tau`` (see class notes)."""
-        def build():
-            tau = self._tau_expr(self.gravity, True)
-            return ca.Function("inverse_dynamics", [self.km.q, self.u, self.udot, self.ext], [tau],
-                               ["q", "u", "udot", "ext"], ["tau"])
-        return self._function("id", build, native=True)
+        """Compiled ``(q, u, udot, ext) -> tau`` (see class notes); native code when the cache has it
+        (no derivatives then: build expressions with :attr:`expression_function`)."""
+        return self._function("id", self._id_build, native=True)
+
+    @property
+    def expression_function(self) -> ca.Function:
+        """``(q, u, udot, ext) -> tau`` as CasADi expressions, never native code: for building other
+        functions from it that are differentiated (forward dynamics' residual, calibration)."""
+        return self._function("id", self._id_build, native=False)
 
     @property
     def mass_matrix_function(self) -> ca.Function:

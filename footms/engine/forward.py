@@ -745,7 +745,7 @@ class ForwardDynamics:
             M = dyn.mass_matrix_function(q)
             rhs = tau_app + tau_g - dyn.bias_function(q, u) - M @ a0
             a_free = ca.solve(B.T @ M @ B, B.T @ rhs)
-            resid = B.T @ (dyn.function(q, u, a_lin, ext0) - tau_g - tau_app)
+            resid = B.T @ (dyn.expression_function(q, u, a_lin, ext0) - tau_g - tau_app)
         # explicit ODE: M_ff udot_f = (tau + tau_g - C(q, u) u - M_fc udot_c)_f
         elif nf:
             M = dyn.mass_matrix_function(q)
@@ -757,12 +757,12 @@ class ForwardDynamics:
             a_free = ca.SX(0, 1)
         # implicit (DAE) residual with the free accelerations as unknowns
         if not (coupled and nf):
-            resid = (dyn.function(q, u, full(af), ext0) - tau_g - tau_app)[fidx] if nf else ca.SX(0, 1)
+            resid = (dyn.expression_function(q, u, full(af), ext0) - tau_g - tau_app)[fidx] if nf else ca.SX(0, 1)
         # outputs at a reported state, given its free accelerations
         a_full = full(af)
         tau_c = ca.SX.zeros(nq, 1)
         if cidx:
-            id_full = dyn.function(q, u, a_full, ext0)
+            id_full = dyn.expression_function(q, u, a_full, ext0)
             for i in cidx:
                 tau_c[i] = id_full[i] - tau_g[i] - tau_app[i]
         ke, pe = energy(q, u, g)
