@@ -19,10 +19,12 @@ initial state at the same accuracy (footms ``accuracy`` = OpenSim
 Kernel: the integration only (model built, integrator constructed), the
 best of ``--repeat`` runs, CPU time (``time.process_time``: fair on a
 loaded machine) and wall time. footms: CVODES BDF (the default, for stiff
-contact) and, for the runs without contact, CVODES Adams (``adams``), in
-CasADi's virtual machine and with the equations of motion compiled to C
-(``compile=True``; the compile, cached on disk after the first run, is
-reported apart; BDF's compiled Jacobian of the large Gait2392 takes many
+contact) and, for the runs without contact, CVODES Adams (``adams``), as
+footms runs by default (``compile=None``: ``$FOOTMS_NATIVE`` auto, native
+code for equations of motion up to ``LARGE_COMPILE`` operations, compiled
+once and cached; the VM above), in CasADi's virtual machine and with the
+equations of motion compiled to C (``compile=True``; the compile, cached on
+disk after the first run, is reported apart; BDF's compiled Jacobian of the large Gait2392 takes many
 minutes of gcc, so it is left out unless ``--compile-large``). OpenSim:
 ``Manager.integrate`` (Runge-Kutta-Merson, OpenSim's default) in the oracle
 process (casadi and opensim cannot share one). The agreement of the joint
@@ -111,7 +113,7 @@ def cases(tmp: Path) -> dict:
             folder = write_real_subject(tmp / "sub-right", GEOMETRY, "right")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                attached = attach_subject(folder, mesh_folders=[GEOMETRY]).model
+                attached = attach_subject(folder, mesh_folders=[GEOMETRY])
             path = write_osim(drop_model(attached), tmp / "foot_drop.osim")
             out["foot_drop"] = dict(path=path, q0={}, u0={}, locked=[], muscles=False,
                                     contact=True, accuracy=1e-6, large=True)
@@ -129,7 +131,9 @@ def bench_kernel(name: str, case: dict, tmp: Path, repeat: int, compile_large: b
     results = {}
     acc = case.get("accuracy", ACCURACY)
     row["accuracy"] = acc
-    variants = [("vm", "cvodes", False)]
+    # footms' default (compile=None: $FOOTMS_NATIVE, native code for models up to LARGE_COMPILE
+    # operations, compiled once and cached), then the virtual machine and native code explicitly
+    variants = [("default", "cvodes", None), ("vm", "cvodes", False)]
     if not case.get("contact"):
         variants.append(("vm_adams", "adams", False))
     if compile_large or not case.get("large"):
@@ -210,9 +214,10 @@ def bench_command(name: str, case: dict, tmp: Path, repeat: int) -> dict:
     row = {"case": name}
     variants = [("footms", [])] + ([] if case.get("large") else [("footms_compiled", ["--compile"])])
     for label, extra in variants:
-        if extra:  # warm the compiled cache once (the first compile is a one-off per model)
-            _timed([str(footms), "simulate", str(case["path"]), "--config", str(cfg), "--out",
-                    str(tmp / "warm"), *extra], tmp)
+        # warm the caches once (built functions; native code of a small model is compiled by default:
+        # a one-off per model)
+        _timed([str(footms), "simulate", str(case["path"]), "--config", str(cfg), "--out",
+                str(tmp / "warm"), *extra], tmp)
         runs = [_timed([str(footms), "simulate", str(case["path"]), "--config", str(cfg), "--out",
                         str(tmp / label), *extra], tmp) for _ in range(max(repeat, 1))]
         row[f"{label}_wall_s"] = min(r[0] for r in runs)
@@ -250,14 +255,15 @@ def main(argv=None) -> None:
             parts = []
             for v in r["variants"]:
                 extra = (f", build+compile {r[v + '_build_s']:.1f} s (cached after the first run)"
-                         if v.startswith("compiled") else "")
+                         if v.startswith("compiled") or v == "default" else "")
                 parts.append(f"{v} {r[v + '_cpu_s'] * 1e3:.1f} ms ({r[v + '_steps']} steps{extra})")
             print(f"{name} (accuracy {r['accuracy']:g}): footms CPU " + "; ".join(parts))
             if "opensim_cpu_s" in r:
                 best = min(r["variants"], key=lambda v: r[v + "_cpu_s"])
                 print(f"    OpenSim Manager {r['opensim_cpu_s'] * 1e3:.1f} ms CPU "
-                      f"({r['opensim_wall_s'] * 1e3:.0f} ms wall): footms default (cvodes, VM) "
-                      f"{r['opensim_cpu_s'] / r['vm_cpu_s']:.1f}x faster, best ({best}) "
+                      f"({r['opensim_wall_s'] * 1e3:.0f} ms wall): footms default "
+                      f"{r['opensim_cpu_s'] / r['default_cpu_s']:.1f}x faster, VM "
+                      f"{r['opensim_cpu_s'] / r['vm_cpu_s']:.1f}x, best ({best}) "
                       f"{r['opensim_cpu_s'] / r[best + '_cpu_s']:.1f}x; max |dq| "
                       f"{r['max_dq_deg']:.2g} deg", flush=True)
         if args.command:

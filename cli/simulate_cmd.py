@@ -26,7 +26,8 @@ from footms.pipeline.stages.simulate import simulate_command
               help="SUBJECT_DIR: fit the joint stiffness and damping at gravity 1.0 to the subject's IK.")
 @click.option("--name", "name", default=None, help="MODEL: output file prefix (overrides the config).")
 @click.option("--compile/--no-compile", "compile_", default=None,
-              help="MODEL: compile the equations of motion to native code (needs a C compiler; cached).")
+              help="MODEL: native code for the equations of motion now / never (needs a C compiler; cached) "
+              "[default: $FOOTMS_NATIVE: small models compiled once, large ones in the virtual machine].")
 @ignore_component_option
 def simulate(target: str, config_file: Optional[str], out: Optional[str], gravity_scale: Optional[float],
              levels: Optional[str], calibrate: Optional[bool], name: Optional[str], compile_: Optional[bool],

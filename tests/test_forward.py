@@ -433,6 +433,14 @@ def test_compiled_equations_give_the_same_motion(tmp_path, monkeypatch):
         np.testing.assert_allclose(res.udot, ref.udot, atol=1e-6)
     assert any((tmp_path / "cache" / "native").glob("footms_forward_ode_*.so"))  # the native-code cache
     assert any((tmp_path / "cache" / "native").glob("footms_forward_dae_*.so"))
+    # footms' default (compile=None) follows $FOOTMS_NATIVE: auto uses native code for a small model
+    # (here from the cache just filled), off the virtual machine; same motion either way
+    for mode, native in (("auto", True), ("off", False)):
+        monkeypatch.setenv("FOOTMS_NATIVE", mode)
+        fd = ForwardDynamics(double_pendulum())
+        res = fd.simulate(None, None, (0, 0.5), 0.01, accuracy=1e-10)
+        assert (fd._compiled["ode"].class_name() == "External") is native, mode
+        np.testing.assert_allclose(res.q, ref.q, atol=1e-8)
 
 
 def test_gravity_scale_per_run_reuses_the_integrator():

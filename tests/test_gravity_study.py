@@ -102,6 +102,12 @@ def test_heel_strike_window():
         stance_target(t, motion, gt, np.zeros_like(gt), 0.2, 0.01)
     with pytest.raises(ValueError, match="does not cover"):
         stance_target(t, motion, gt, fz, 0.8, 0.01)
+    # a foot already on the plate at the first sample is not a heel strike: the next rise is
+    fz2 = np.where((gt < 0.1) | (gt >= 0.5), 600.0, 5.0)
+    assert stance_target(t, motion, gt, fz2, 0.2, 0.01)[2] == pytest.approx(0.5)
+    # the first heel strike the motion covers (the motion starts at 0.2 s)
+    fz3 = np.where((gt >= 0.05) & (gt < 0.15) | (gt >= 0.6), 600.0, 5.0)
+    assert stance_target(t[20:], {"ankle_angle_r": np.sin(t[20:])}, gt, fz3, 0.2, 0.01)[2] == pytest.approx(0.6)
 
 
 def test_settings_from_config():
@@ -144,3 +150,31 @@ def test_simulate_stage_and_command(tmp_path):
     # bad settings name the key; an SO-style typo in the levels is a usage error
     r = CliRunner().invoke(main, ["simulate", str(folder), "--gravity-levels", "1,x"])
     assert r.exit_code != 0 and "gravity-levels" in r.output
+
+
+def test_calibrated_study_recovers_the_stiffness_of_a_simulated_stance(attached):
+    """The calibrated path of the study (run_stance_study with calibrate: the target's first frame as
+    the posture, shooting fit of knee and ankle stiffness and damping at gravity 1.0, then the levels)
+    on a target simulated with known parameters: the fit starts 30-50 % off and must recover them
+    within 2 % (issue 18 acceptance), and the calibrated level 1.0 must reproduce the target's shock
+    table (the same model simulated again)."""
+    base = dict(duration=0.04, report_interval=0.004, accuracy=1e-9, gravity_levels=(1.0,))
+    truth = StanceSettings(**base)
+    ref = run_stance_study(attached.model, attached.foot, truth)
+    lv = ref.levels[0]
+    target = (lv.forward.time, {c: lv.forward.coordinate(c) for c in ("knee_angle_r", "ankle_angle_r")})
+    start = StanceSettings(**base, calibrate=True, stiffness={**truth.stiffness, "knee_angle": 400.0,
+                                                              "ankle_angle": 450.0})
+    res = run_stance_study(attached.model, attached.foot, start, target)
+    cal = res.calibration
+    assert cal is not None and cal.success, cal.status
+    for stem in ("knee_angle", "ankle_angle"):
+        k, d = truth.stiffness[stem], truth.stiffness[stem] * truth.damping_ratio
+        got_k, got_d = cal.parameters[f"resist_{stem}_r.stiffness"], cal.parameters[f"resist_{stem}_r.damping"]
+        print(f"{stem}: stiffness {got_k:.5g} (true {k:g}), damping {got_d:.4g} (true {d:g})")
+        assert got_k == pytest.approx(k, rel=0.02)
+        assert got_d == pytest.approx(d, rel=0.02)
+    assert all(math.degrees(r) < 0.01 for r in cal.rms.values())
+    assert list(res.shock["gravity_scale"]) == [1.0]
+    for col in ("floor_peak_N", "ankle_peak_N", "knee_peak_N", "hip_peak_N"):
+        assert res.shock[col].iloc[0] == pytest.approx(ref.shock[col].iloc[0], rel=0.01), col

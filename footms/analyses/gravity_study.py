@@ -423,8 +423,8 @@ def stance_settings_from_mapping(cfg: Optional[Mapping], where: str = "simulate"
 
 def stance_target(motion_time, motion: Mapping[str, np.ndarray], grf_time, grf_vertical,
                   duration: float, step: float, threshold_N: float = 20.0):
-    """Target kinematics from heel strike: the motion over ``duration`` after the force first exceeds
-    ``threshold_N``, resampled every ``step`` from 0.
+    """Target kinematics from heel strike: the motion over ``duration`` after the force rises through
+    ``threshold_N`` (the first such heel strike the motion covers), resampled every ``step`` from 0.
 
     Parameters
     ----------
@@ -442,18 +442,21 @@ def stance_target(motion_time, motion: Mapping[str, np.ndarray], grf_time, grf_v
     Raises
     ------
     ValueError
-        The force never exceeds the threshold, or the motion ends too early.
+        The force never rises through the threshold, or the motion covers no heel strike + duration.
     """
     gt = np.asarray(grf_time, dtype=float)
     fz = np.asarray(grf_vertical, dtype=float)
-    on = np.nonzero(fz > threshold_N)[0]
-    if on.size == 0:
-        raise ValueError(f"the vertical force never exceeds {threshold_N:g} N: no heel strike")
-    hs = float(gt[on[0]])
+    # heel strike: the force rises through the threshold (a foot already on the plate at the first
+    # sample is not a heel strike)
+    edges = np.nonzero((fz[1:] > threshold_N) & (fz[:-1] <= threshold_N))[0] + 1
+    if edges.size == 0:
+        raise ValueError(f"the vertical force never rises through {threshold_N:g} N: no heel strike")
     mt = np.asarray(motion_time, dtype=float)
-    if hs + duration > mt[-1] + 1e-9 or hs < mt[0]:
-        raise ValueError(f"the motion ({mt[0]:g}-{mt[-1]:g} s) does not cover heel strike {hs:g} s + "
-                         f"{duration:g} s")
+    fit = [float(gt[i]) for i in edges if gt[i] >= mt[0] and gt[i] + duration <= mt[-1] + 1e-9]
+    if not fit:
+        raise ValueError(f"the motion ({mt[0]:g}-{mt[-1]:g} s) does not cover heel strike "
+                         f"{', '.join(f'{gt[i]:g}' for i in edges)} s + {duration:g} s")
+    hs = fit[0]
     n = int(round(duration / step))
     t = np.arange(n + 1) * step
     return t, {c: np.interp(hs + t, mt, np.asarray(v, dtype=float)) for c, v in motion.items()}, hs

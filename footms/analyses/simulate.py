@@ -68,7 +68,8 @@ YAML (``simulate:`` section; rotational values in degrees unless
         coordinates: [knee_angle_l]
       ignore: []                 # components left out knowingly
       max_penetration: 1.0       # contact penetration that stops the run (fraction of radius)
-      compile: false             # compile the equations of motion to C (cached; needs gcc)
+      compile: null              # native code: true / false; null = footms' default ($FOOTMS_NATIVE auto:
+                                 # small models compiled once and cached, large ones in CasADi's VM)
       joint_reactions: true      # OpenSim JointReaction loads of all joints (or a list of joints)
       figure: true
 """
@@ -162,8 +163,9 @@ class SimulateSettings:
     max_penetration : float
         A contact sinking deeper than this fraction of its sphere radius
         (ellipsoid extent) stops the run as unstable.
-    compile : bool
-        Compile the equations of motion to native code (cached on disk).
+    compile : bool or None
+        Compile the equations of motion to native code (cached on disk);
+        None: footms' default (:class:`footms.engine.forward.ForwardDynamics`).
     joint_reactions : bool or list of str
         Report the joint reaction loads of all joints (True), the named
         joints, or none (False).
@@ -193,7 +195,7 @@ class SimulateSettings:
     figure: bool = True
     max_step: Optional[float] = None
     max_penetration: float = 1.0
-    compile: bool = False
+    compile: Optional[bool] = None
     joint_reactions: bool | list[str] = True
     options: dict[str, Any] = field(default_factory=dict)
     source: Optional[Path] = None
@@ -412,8 +414,8 @@ def settings_from_mapping(cfg: Mapping[str, Any], base: str | os.PathLike[str] =
             raise _fail(where, f"name must be a plain file prefix, got {s.name!r}")
     for key in ("figure", "compile"):
         v = cfg.get(key, getattr(s, key))
-        if not isinstance(v, bool):
-            raise _fail(where, f"{key} must be true or false, got {v!r}")
+        if not isinstance(v, bool) and not (key == "compile" and v is None):
+            raise _fail(where, f"{key} must be true or false{' (or null)' if key == 'compile' else ''}, got {v!r}")
         setattr(s, key, v)
     s.max_penetration = _number(cfg.get("max_penetration", s.max_penetration), where,
                                 "max_penetration", positive=True)

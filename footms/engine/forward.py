@@ -61,7 +61,7 @@ import numpy as np
 
 from footms.model import Model, UninterpretedComponentError, check_interpreted
 
-from footms.engine.compile import compile_function
+from footms.engine.compile import compile_function, native_mode
 from footms.engine.contact import ContactKinematics, contact_pairs, ellipsoid_cap
 from footms.engine.dynamics import Dynamics, inertia_matrix
 from footms.engine.forces import ForceSet
@@ -461,12 +461,18 @@ class ForwardDynamics:
         limits, springs, bushings, contact, ... see :func:`element_forces`).
     max_penetration : float
         Monitor bound on contact penetration (fraction of the sphere radius).
-    compile : bool
+    compile : bool, optional
         Compile the equations of motion and their Jacobian to native code
         (C, gcc, cached on disk by :func:`footms.engine.compile.compile_function`:
         a model compiles once, later runs load the library). Same numbers as
         CasADi's virtual machine, several times faster; falls back to it
-        with a warning when there is no C compiler.
+        with a warning when there is no C compiler. None (default): footms'
+        native-code setting (``$FOOTMS_NATIVE``, :func:`footms.engine.compile.native_mode`):
+        ``auto`` compiles (once, then from the cache) equations of motion of
+        up to ``LARGE_COMPILE`` operations with their Jacobian (seconds of
+        the compiler; larger ones, e.g. a foot-leg model with contact, take
+        minutes and stay in the virtual machine), ``sync`` compiles any,
+        ``off`` none; without a compiler the virtual machine runs (a notice).
     compile_flags : sequence of str
         Compiler flags (``-O1``: big generated functions compile in seconds
         at -O1, in minutes at -O2 for little gain).
@@ -487,7 +493,7 @@ class ForwardDynamics:
     def __init__(self, model, forces: Sequence[AppliedForces] = (), *, gravity_scale: float = 1.0,
                  locked: Sequence[str] = (), prescribed: Optional[Mapping[str, object]] = None,
                  ignore: Sequence[str] = (), model_forces: bool = True,
-                 max_penetration: float = 1.0, compile: bool = False,
+                 max_penetration: float = 1.0, compile: Optional[bool] = None,
                  compile_flags: Sequence[str] = ("-O1",),
                  joint_reactions: bool | Sequence[str] = False):
         if isinstance(model, Dynamics):
@@ -534,7 +540,7 @@ class ForwardDynamics:
         elements = {e for af in self.forces for e in af.elements}
         _check_model(self.model, elements, set(ignore))
         self._split_coordinates(locked, prescribed or {})
-        self.compile = bool(compile)
+        self.compile = None if compile is None else bool(compile)
         self.compile_flags = tuple(compile_flags)
         self._build_expressions()
         self._integrators: dict = {}
@@ -820,16 +826,22 @@ class ForwardDynamics:
             f = ca.Function("footms_forward_dae", [self._t, self._x, self._z, self._p, empty],
                             [self._ode_implicit, self._alg, empty, empty], ["t", "x", "z", "p", "u"],
                             ["ode", "alg", "quad", "zero"])
-        if self.compile and key == "ode_nojac":
+        want = self.compile
+        if want is None:  # footms' default: native code unless it is large or off
+            mode = native_mode()
+            size = f.n_instructions() + (0 if key == "ode_nojac" else f.jacobian().n_instructions())
+            want = mode == "sync" or (mode == "auto" and size <= LARGE_COMPILE)
+        if want and key == "ode_nojac":
             # functional iteration never evaluates derivatives: compile the ODE alone
             fc = compile_function(f, self.compile_flags, options={"enable_fd": True})
             if fc is None:
-                warnings.warn("forward dynamics: no C compiler (or it failed); the equations of "
-                              "motion run in CasADi's virtual machine (same numbers, slower)",
-                              RuntimeWarning, stacklevel=3)
+                if self.compile:
+                    warnings.warn("forward dynamics: no C compiler (or it failed); the equations of "
+                                  "motion run in CasADi's virtual machine (same numbers, slower)",
+                                  RuntimeWarning, stacklevel=3)
             else:
                 f = fc
-        elif self.compile:
+        elif want:
             size = f.n_instructions() + f.jacobian().n_instructions()
             if size > LARGE_COMPILE:
                 warnings.warn(f"forward dynamics: compiling {size} operations (equations of motion "
@@ -838,9 +850,10 @@ class ForwardDynamics:
                               "runs)", RuntimeWarning, stacklevel=3)
             fc = compile_function(f, self.compile_flags, jacobian=True)
             if fc is None:
-                warnings.warn("forward dynamics: no C compiler (or it failed); the equations of "
-                              "motion run in CasADi's virtual machine (same numbers, slower)",
-                              RuntimeWarning, stacklevel=3)
+                if self.compile:
+                    warnings.warn("forward dynamics: no C compiler (or it failed); the equations of "
+                                  "motion run in CasADi's virtual machine (same numbers, slower)",
+                                  RuntimeWarning, stacklevel=3)
             else:
                 f = fc
         self._compiled[key] = f

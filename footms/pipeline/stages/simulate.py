@@ -5,7 +5,7 @@ the plantar contact elements placed on the subject's bones, a joint resistance o
 of the stance leg, the stance from heel strike simulated at every ``stance.gravity_levels``
 level; with ``stance.calibrate`` the stiffness and damping of ``stance.calibrate_joints`` are
 first fitted at gravity 1.0 to the subject's IK from heel strike (the ik stage's motion of the
-first walking trial, heel strike where the scanned foot's vertical force first exceeds
+first walking trial, heel strike where the scanned foot's vertical force rises through
 ``stance.threshold_N``; the stage's config section is ``stance``). Writes ``stance_angles.csv`` (deg), ``stance_torques.csv`` (N·m),
 ``stance_reactions.csv`` (N), ``stance_shock_transmission.csv``, ``stance_calibration.csv`` and
 the three signature figures (:func:`footms.analyses.gravity_study.write_stance_study`).
