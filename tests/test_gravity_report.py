@@ -49,3 +49,24 @@ def test_cohort_shock_table_and_figures(tmp_path):
     figs = gravity_figures(deriv, groups, tmp_path / "figures")
     assert set(figs) == {"gravity_shock", "gravity_angles", "gravity_torques", "gravity_reactions"}
     assert all(p.stat().st_size > 1000 for p in figs.values())
+
+
+def test_calibration_table_of_the_cohort(tmp_path):
+    """stance_calibration.csv in the simulate stage's format (write_stance_study) -> one row per subject
+    and fitted joint with its RMS before/after (deg) and the fitted stiffness and damping."""
+    from footms.study.gravity_report import collect_calibration
+
+    deriv = tmp_path / "derivatives"
+    d = deriv / "sub-01" / "simulate"
+    d.mkdir(parents=True)
+    pd.DataFrame({"item": ["resist_knee_angle_r.stiffness", "resist_knee_angle_r.damping",
+                           "resist_ankle_angle_r.stiffness", "resist_ankle_angle_r.damping",
+                           "rms_deg.knee_angle_r", "rms_deg.ankle_angle_r"],
+                  "initial": [600, 12, 300, 6, 1.5, 9.0], "fitted": [120, 8.8, 1500, 30, 0.7, 2.5]}
+                 ).to_csv(d / "stance_calibration.csv", index=False)
+    cal = collect_calibration(deriv, {"sub-01": "control", "sub-02": "control"})
+    assert list(cal["joint"]) == ["knee_angle_r", "ankle_angle_r"]
+    knee = cal.iloc[0]
+    assert (knee["subject"], knee["group"]) == ("sub-01", "control")
+    assert (knee["rms_initial_deg"], knee["rms_fitted_deg"], knee["stiffness"], knee["damping"]) == (1.5, 0.7, 120, 8.8)
+    assert cal.iloc[1]["stiffness_initial"] == 300

@@ -165,7 +165,7 @@ def test_calibrated_study_recovers_the_stiffness_of_a_simulated_stance(attached)
     target = (lv.forward.time, {c: lv.forward.coordinate(c) for c in ("knee_angle_r", "ankle_angle_r")})
     start = StanceSettings(**base, calibrate=True, stiffness={**truth.stiffness, "knee_angle": 400.0,
                                                               "ankle_angle": 450.0})
-    res = run_stance_study(attached.model, attached.foot, start, target)
+    res = run_stance_study(attached.model, attached.foot, start, target, free_initial_speeds=True)
     cal = res.calibration
     assert cal is not None and cal.success, cal.status
     for stem in ("knee_angle", "ankle_angle"):

@@ -236,3 +236,50 @@ def test_one_subject_per_group_is_descriptive():
     assert row["difference"] == pytest.approx(2.0)
     two = pd.DataFrame({"group": ["a", "a", "b", "b"], "quantity": ["q"] * 4, "value": [1.0, 2.0, 3.0, 4.0]})
     assert compare_groups(two, reference="a", compare=["b"]).iloc[0]["p"] == pytest.approx(1 / 3)
+
+
+GRAVITY_CONFIG = REPO / "configs" / "gravity_real_feet.yaml"
+
+
+@pytest.mark.shared
+def test_gravity_study_on_the_real_right_foot(real_study):
+    """configs/gravity_real_feet.yaml reduced to sub-R, two gravity levels and 30 ms of stance, on the
+    real-feet study's subjects (its build-foot ... ik outputs are reused: the same settings). Checked:
+    the earlier stages are not rerun; the calibration target starts at the heel strike of the trial's
+    right force plate (the vertical force rising through 20 N inside the IK range, read here from
+    the .mot); the fitted model's fit RMS and the shock table reach the report; the floor force at
+    gravity 1.0 exceeds the one at 0.5 (the same drop, half the weight)."""
+    from footms.io.storage import read_storage
+    from footms.study.config import load_study
+
+    doc = yaml.safe_load(GRAVITY_CONFIG.read_text())
+    doc["subjects_dir"] = str(real_study["subjects"])
+    doc["config"] = str(REPO / "configs" / "default.yaml")
+    doc["shared_data"] = str(SHARED_DATA)
+    doc["subjects"] = [s for s in doc["subjects"] if s["id"] == "sub-R"]
+    doc["overrides"]["stance"].update(gravity_levels=[1.0, 0.5], duration=0.03, report_interval=0.003)
+    study = real_study["study"].with_name("gravity_real_feet.yaml")
+    study.write_text(yaml.safe_dump(doc, sort_keys=False))
+    load_study(study)  # validates
+    from cli.main import main
+
+    res = CliRunner().invoke(main, ["study", str(study)], catch_exceptions=False)
+    print(res.output)
+    assert res.exit_code == 0, res.output
+    for stage in ("build-foot", "attach", "torsion", "scale", "ik"):
+        assert f"sub-R {stage}: unchanged" in res.output, stage
+    grf = read_storage(PIPELINE / "subject01_walk1_grf.mot")
+    t, fy = grf.column("time"), grf.column("ground_force_vy")  # calcn_r's (subject01_walk1_grf.xml)
+    rise = np.nonzero((fy[1:] > 20.0) & (fy[:-1] <= 20.0))[0] + 1
+    hs = next(t[i] for i in rise if 0.5 <= t[i] <= 2.5 - 0.03)
+    d = real_study["subjects"] / "derivatives" / "footms" / "sub-R" / "simulate"
+    prov = (d / "provenance.json").read_text()
+    assert f"heel strike {hs:.3f} s" in prov
+    cal = pd.read_csv(d / "stance_calibration.csv").set_index("item")
+    rms = cal.loc[["rms_deg.knee_angle_r", "rms_deg.ankle_angle_r"], "fitted"]
+    assert (rms < cal.loc[rms.index, "initial"] + 1e-9).all() and (rms < 5.0).all()  # deg
+    shock = pd.read_csv(d / "stance_shock_transmission.csv")
+    assert list(shock["gravity_scale"]) == [1.0, 0.5]
+    assert shock["floor_peak_N"].iloc[0] > shock["floor_peak_N"].iloc[1] > 0
+    html = (real_study["subjects"] / "derivatives" / "footms" / "gravity-real-feet" / "report.html").read_text()
+    assert "Forward simulation under scaled gravity" in html and "gravity_shock_transmission.png" in html

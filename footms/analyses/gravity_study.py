@@ -371,6 +371,9 @@ def calibrate_stance(model: Model, q0: Mapping[str, float], u0: Mapping[str, flo
         params += [CalibrationParameter(name, "stiffness", lower=0.2 * el.stiffness, upper=5 * el.stiffness),
                    CalibrationParameter(name, "damping", lower=0.2 * el.damping, upper=5 * el.damping)]
     q_start = {k: v for k, v in q0.items() if k not in target}
+    # the initial speeds are the target's (not fitted: a fitted speed of tens of rad/s at heel strike
+    # would follow the first samples with an unphysical jolt)
+    options.setdefault("free_initial_speeds", False)
     return calibrate(model, time, target, params, q0=q_start, u0=dict(u0), gravity_scale=1.0,
                      forward_accuracy=st.accuracy, **options)
 
@@ -489,6 +492,12 @@ def run_stance_study(model: Model, foot: PersonalizedFoot, settings: Optional[St
         t, tgt = target
         m, q0, u0, free = stance_model(model, foot, st, initial={c: float(v[0]) for c, v in tgt.items()
                                                                   if c in model.coordinate_names})
+        # the initial speeds of the leg's joints from the target at heel strike (one-sided second-order
+        # difference); the pelvis drops at drop_speed
+        dt = float(t[1] - t[0])
+        for c, v in tgt.items():
+            if c in free[1:] and len(v) >= 3:
+                u0[c] = float((-3 * v[0] + 4 * v[1] - v[2]) / (2 * dt))
         # the target's first frame gives the whole posture; the fit follows the calibrated joints
         fit = {f"{j}{foot.suffix}" for j in st.calibrate_joints}
         tgt = {c: v for c, v in tgt.items() if c in free and c in fit}

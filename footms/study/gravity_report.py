@@ -15,9 +15,11 @@ import pandas as pd
 
 from footms.plots.simulate import plot_gravity_signature, plot_shock_transmission
 
-__all__ = ["collect_shock", "shock_summary", "collect_signature", "gravity_figures", "SHOCK_FILE"]
+__all__ = ["collect_shock", "shock_summary", "collect_calibration", "collect_signature", "gravity_figures",
+           "SHOCK_FILE", "CALIBRATION_FILE"]
 
 SHOCK_FILE = "stance_shock_transmission.csv"
+CALIBRATION_FILE = "stance_calibration.csv"
 JOINTS = ("ankle", "knee", "hip")
 
 
@@ -63,6 +65,39 @@ def shock_summary(long: pd.DataFrame) -> pd.DataFrame:
             out[f"{j}_pct_mean"] = pct[("mean", j)]
             out[f"{j}_pct_sd"] = pct[("std", j)]
     return out.reset_index().sort_values(["group", "gravity_scale"], ascending=[True, False])
+
+
+def collect_calibration(deriv: Path, groups: Mapping[str, str], folder: str = "simulate") -> pd.DataFrame:
+    """Every subject's calibration at gravity 1.0 (``stance_calibration.csv``), one row per fitted joint.
+
+    Returns
+    -------
+    DataFrame
+        ``subject, group, joint`` (coordinate), ``rms_initial_deg`` and ``rms_fitted_deg`` (fit RMS of
+        the joint angle before and after the fit, deg), ``stiffness`` (N·m/rad) and ``damping``
+        (N·m·s/rad) fitted, ``stiffness_initial`` and ``damping_initial``; empty when no subject was
+        calibrated.
+    """
+    rows = []
+    for sid, grp in groups.items():
+        p = Path(deriv) / sid / folder / CALIBRATION_FILE
+        if not p.is_file():
+            continue
+        df = pd.read_csv(p).set_index("item")
+        for item in df.index:
+            if not str(item).startswith("rms_deg."):
+                continue
+            c = str(item)[len("rms_deg."):]
+            row = {"subject": sid, "group": grp, "joint": c,
+                   "rms_initial_deg": float(df.loc[item, "initial"]), "rms_fitted_deg": float(df.loc[item, "fitted"])}
+            for par in ("stiffness", "damping"):
+                key = f"resist_{c}.{par}"
+                if key in df.index:
+                    row[par] = float(df.loc[key, "fitted"])
+                    row[f"{par}_initial"] = float(df.loc[key, "initial"])
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["subject", "group", "joint", "rms_initial_deg", "rms_fitted_deg", "stiffness",
+                                       "damping", "stiffness_initial", "damping_initial"])
 
 
 def collect_signature(deriv: Path, groups: Mapping[str, str], kind: str, folder: str = "simulate") -> pd.DataFrame:

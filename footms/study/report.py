@@ -28,7 +28,7 @@ import pandas as pd
 
 from footms.io.atomic import atomic_write_text
 from footms.study.config import Study
-from footms.study.gravity_report import collect_shock, gravity_figures, shock_summary
+from footms.study.gravity_report import collect_calibration, collect_shock, gravity_figures, shock_summary
 from footms.subject import stage_folder
 from footms import __version__
 from footms.io.tables import write_table
@@ -63,6 +63,7 @@ class StudyResults:
     curves: dict[str, dict] = field(default_factory=dict)  # stage -> {panel: [(subject, group, y)]}
     marker_errors: pd.DataFrame = field(default_factory=pd.DataFrame)
     shock: pd.DataFrame = field(default_factory=pd.DataFrame)  # seed 004 Table 1 per group and gravity
+    stance_calibration: pd.DataFrame = field(default_factory=pd.DataFrame)  # seed 004 fit per subject and joint
     pgrf_methods: pd.DataFrame = field(default_factory=pd.DataFrame)  # subject, trial, method, choice, shares
 
 
@@ -177,6 +178,10 @@ def study_results(study: Study, runs: Optional[dict] = None, figures: bool = Tru
         res.tables["shock_transmission_summary"] = write_table(res.shock, out / "shock_transmission_summary.csv")
         if figures:
             res.figures.update(gravity_figures(deriv, groups, out / "figures", stage_folder("simulate")))
+    cal = collect_calibration(deriv, groups, stage_folder("simulate"))
+    if len(cal):
+        res.stance_calibration = cal
+        res.tables["stance_calibration"] = write_table(cal, out / "stance_calibration.csv")
     return res
 
 
@@ -293,6 +298,12 @@ def html_report(res: StudyResults, title: Optional[str] = None) -> str:
                      "hallux; joint resistances; the other limb held), simulated at each gravity level. Shock "
                      "transmission: each joint's peak reaction force as % of the floor's peak force, mean and SD "
                      "over the subjects of a group.</p>" + _table(res.shock, digits=1))
+        if len(res.stance_calibration):
+            parts.append("<p>Calibration at gravity 1.0 to each subject's IK from heel strike: fit RMS of the joint "
+                         "angle before and after the fit (deg) and the fitted joint-resistance stiffness (N·m/rad) "
+                         "and damping (N·m·s/rad), bounded to 0.2-5 x their starting values (a value at a bound "
+                         "means the passive joint cannot follow the target closer).</p>"
+                         + _table(res.stance_calibration, digits=2))
         for k in ("gravity_shock", "gravity_angles", "gravity_torques", "gravity_reactions"):
             if k in res.figures:
                 parts.append(_img(res.figures[k]))
