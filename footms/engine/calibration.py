@@ -44,7 +44,7 @@ from typing import Mapping, Optional, Sequence
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import least_squares
+import scipy.optimize
 
 from footms.model import Model
 
@@ -501,7 +501,7 @@ def _shooting(F, Fb, nf, p_vec, x_start, t, Y, tgt_idx, init, scale, lo, hi, fre
     note = ""
     tic = _time.perf_counter()
     try:
-        sol = least_squares(fun, w0, jac=jac, bounds=(lbw, ubw), method="trf", x_scale="jac",
+        sol = scipy.optimize.least_squares(fun, w0, jac=jac, bounds=(lbw, ubw), method="trf", x_scale="jac",
                             ftol=max(tol, 1e-8), xtol=max(tol, 1e-8), gtol=max(tol, 1e-15), max_nfev=int(max_iter),
                             verbose=2 if verbose else 0)
         wv, success, status = sol.x, bool(sol.status > 0), sol.message
