@@ -243,8 +243,9 @@ GRAVITY_CONFIG = REPO / "configs" / "gravity_real_feet.yaml"
 
 @pytest.mark.shared
 def test_gravity_study_on_the_real_right_foot(real_study):
-    """configs/gravity_real_feet.yaml reduced to sub-R, two gravity levels and 30 ms of stance, on the
-    real-feet study's subjects (its build-foot ... ik outputs are reused: the same settings). Checked:
+    """configs/gravity_real_feet.yaml reduced to sub-R, two gravity levels, 30 ms of stance and the
+    ankle's calibration, on the real-feet study's subjects (its build-foot ... ik outputs are reused:
+    the same settings). Checked:
     the earlier stages are not rerun; the stance starts in the IK posture at the heel strike of the
     trial's right force plate (the vertical force rising through 20 N inside the IK range, read here
     from the .mot); the fit lowers the error; the shock table reaches the report; the floor force at
@@ -257,7 +258,8 @@ def test_gravity_study_on_the_real_right_foot(real_study):
     doc["config"] = str(REPO / "configs" / "default.yaml")
     doc["shared_data"] = str(SHARED_DATA)
     doc["subjects"] = [s for s in doc["subjects"] if s["id"] == "sub-R"]
-    doc["overrides"]["stance"].update(gravity_levels=[1.0, 0.5], duration=0.03, report_interval=0.003)
+    doc["overrides"]["stance"].update(gravity_levels=[1.0, 0.5], duration=0.03, report_interval=0.003,
+                                      calibrate_joints=["ankle_angle"])
     study = real_study["study"].with_name("gravity_real_feet.yaml")
     study.write_text(yaml.safe_dump(doc, sort_keys=False))
     load_study(study)  # validates
@@ -281,9 +283,8 @@ def test_gravity_study_on_the_real_right_foot(real_study):
     for c in ("hip_flexion_r", "knee_angle_r", "ankle_angle_r", "subtalar_angle_r"):
         assert first[c] == pytest.approx(np.interp(hs, ik.column("time"), ik.column(c)), abs=1e-4), c  # deg
     cal = pd.read_csv(d / "stance_calibration.csv").set_index("item")
-    rms = cal.loc[["rms_deg.knee_angle_r", "rms_deg.ankle_angle_r"], "fitted"]
-    # the fit lowers the summed squared error of the fitted joints (one joint may give a little)
-    assert (rms ** 2).sum() < (cal.loc[rms.index, "initial"] ** 2).sum()
+    assert cal.loc["rms_deg.ankle_angle_r", "fitted"] < cal.loc["rms_deg.ankle_angle_r", "initial"]  # deg
+    assert "rms_deg.knee_angle_r" not in cal.index  # only the ankle is fitted here
     shock = pd.read_csv(d / "stance_shock_transmission.csv")
     assert list(shock["gravity_scale"]) == [1.0, 0.5]
     assert shock["floor_peak_N"].iloc[0] > shock["floor_peak_N"].iloc[1] > 0
