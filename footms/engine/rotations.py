@@ -4,6 +4,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from footms.model.frames import xyz_matrix as body_fixed_xyz_np  # numpy R = Rx Ry Rz, one definition
+
 __all__ = ["axis_angle", "body_fixed_xyz", "body_fixed_xyz_np", "transform_np"]
 
 
@@ -29,22 +31,6 @@ def axis_angle(axis, angle):
             return R
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return ca.SX.eye(3) * c + s * ca.SX(K) + (1 - c) * ca.SX(np.outer(a, a))
-
-
-def body_fixed_xyz_np(angles) -> np.ndarray:
-    """R = Rx(a) Ry(b) Rz(c): OpenSim's frame ``orientation`` convention (numpy).
-
-    ``angles`` (3,) float, rad (body-fixed X, Y, Z); returns (3, 3) float, the
-    rotation of the offset frame in its parent frame (``v_parent = R @ v_frame``).
-    """
-    a, b, c = np.asarray(angles, dtype=float)
-    ca_, sa = np.cos(a), np.sin(a)
-    cb, sb = np.cos(b), np.sin(b)
-    cc, sc = np.cos(c), np.sin(c)
-    Rx = np.array([[1, 0, 0], [0, ca_, -sa], [0, sa, ca_]])
-    Ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    Rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
-    return Rx @ Ry @ Rz
 
 
 def body_fixed_xyz(a, b, c):

@@ -60,25 +60,13 @@ from footms.model import (
 from footms.model.components import JOINT_TYPES, MUSCLE_TYPES, PATH_ACTUATOR_TYPES, PathActuator
 from footms.model.constraints import CoordinateCouplerConstraint
 from footms.model.frames import PhysicalOffsetFrame, xyz_angles, xyz_matrix
+from footms.model.functions import FUNCTION_TYPES
 from footms.model.uninterpreted import summary
 
 __all__ = ["read_osim", "write_osim", "model_to_xml", "OsimWarning"]
 
 WRITE_VERSION = "40000"
-_FUNCTIONS = (
-    "Constant",
-    "LinearFunction",
-    "SimmSpline",
-    "NaturalCubicSpline",
-    "PiecewiseLinearFunction",
-    "PolynomialFunction",
-    "MultiplierFunction",
-    "GCVSpline",
-    "Sine",
-    "StepFunction",
-    "PiecewiseConstantFunction",
-    "MultivariatePolynomialFunction",
-)
+_FUNCTIONS = tuple(FUNCTION_TYPES)  # the function types footms reads, in model/functions.py order
 _MUSCLE_MAIN = (
     "max_isometric_force",
     "optimal_fiber_length",

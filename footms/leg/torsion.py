@@ -59,7 +59,7 @@ from footms.foot.segments import normalize_side, side_suffix
 from footms.io.errors import FootmsInputError
 from footms.model import Joint, Model, MovingPathPoint
 from footms.engine.functions import function_value
-from footms.engine.rotations import body_fixed_xyz_np
+from footms.model.frames import xyz_matrix
 from footms.foot.build import euler_xyz, matrix_from_euler_xyz
 from footms.io.meshes import read_vtp
 
@@ -142,7 +142,7 @@ def _rot_matrix(joint: Joint, model: Model) -> tuple[np.ndarray, np.ndarray]:
         return first, R
     if joint.type in ("BallJoint", "GimbalJoint"):
         vals = [c.default_value for c in joint.coordinates]
-        return np.array([1.0, 0.0, 0.0]), body_fixed_xyz_np(vals)
+        return np.array([1.0, 0.0, 0.0]), xyz_matrix(vals)
     raise FootmsInputError(f"joint '{joint.name}' of type {joint.type}: no hinge axis to use")
 
 
@@ -210,10 +210,10 @@ def tibia_axes(model: Model, side: str) -> TibiaAxes:
 
     a_f, R_fm = _rot_matrix(knee, model)
     a_m = R_fm.T @ a_f  # the flexion axis (first rotation, fixed in F) expressed in M at the default pose
-    R_cm = body_fixed_xyz_np(knee.child_frame.orientation)
+    R_cm = xyz_matrix(knee.child_frame.orientation)
     knee_axis = R_cm @ a_m
     a_af, _ = _rot_matrix(ankle, model)
-    ankle_axis = body_fixed_xyz_np(ankle.parent_frame.orientation) @ a_af
+    ankle_axis = xyz_matrix(ankle.parent_frame.orientation) @ a_af
     return TibiaAxes(side, tibia, knee.name, ankle.name, np.asarray(knee.child_frame.translation, float).copy(),
                      knee_axis / np.linalg.norm(knee_axis), np.asarray(ankle.parent_frame.translation, float).copy(),
                      ankle_axis / np.linalg.norm(ankle_axis))

@@ -29,6 +29,8 @@ from typing import Union
 
 import numpy as np
 
+from footms.model.frames import xyz_matrix
+
 __all__ = [
     "WrapObject",
     "WrapCylinder",
@@ -238,7 +240,7 @@ def scale_wrap_object(w: AnyWrapObject, factors) -> None:
     """
     s = _vec(factors)
     w.translation = w.translation * s
-    R = _xyz_matrix(w.xyz_body_rotation)
+    R = xyz_matrix(w.xyz_body_rotation)
     axis_scale = np.linalg.norm(R * s[:, None], axis=0)  # |diag(s) @ R[:, k]| for k = X, Y, Z
     if isinstance(w, WrapCylinder):
         w.radius = w.radius * 0.5 * (axis_scale[0] + axis_scale[1])
@@ -253,13 +255,3 @@ def scale_wrap_object(w: AnyWrapObject, factors) -> None:
         w.outer_radius = w.outer_radius * k
 
 
-def _xyz_matrix(angles) -> np.ndarray:
-    """Rotation matrix of a body-fixed X-Y-Z sequence (columns: W's axes in B)."""
-    a, b, c = (float(x) for x in angles)
-    ca_, sa = np.cos(a), np.sin(a)
-    cb, sb = np.cos(b), np.sin(b)
-    cc, sc = np.cos(c), np.sin(c)
-    Rx = np.array([[1, 0, 0], [0, ca_, -sa], [0, sa, ca_]])
-    Ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    Rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
-    return Rx @ Ry @ Rz
