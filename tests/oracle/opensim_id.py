@@ -33,20 +33,7 @@ import time
 from pathlib import Path
 
 import opensim as osim
-
-
-def _quiet() -> None:
-    try:
-        osim.Logger.setLevelString("error")
-    except Exception:  # older bindings
-        pass
-
-
-def _opt(args: list[str], name: str, default=None):
-    if name in args:
-        i = args.index(name)
-        return args[i + 1]
-    return default
+from osim_cli import dispatch, option
 
 
 def run_id(args: list[str]) -> dict:
@@ -57,14 +44,14 @@ def run_id(args: list[str]) -> dict:
     model = osim.Model(model_path)
     tool.setModel(model)
     tool.setCoordinatesFileName(coords)
-    loads = _opt(args, "--loads")
+    loads = option(args, "--loads")
     if loads:
         tool.setExternalLoadsFileName(loads)
-    tool.setLowpassCutoffFrequency(float(_opt(args, "--cutoff", "-1")))
-    tool.setStartTime(float(_opt(args, "--start", "-inf")))
-    tool.setEndTime(float(_opt(args, "--end", "inf")))
+    tool.setLowpassCutoffFrequency(float(option(args, "--cutoff", "-1")))
+    tool.setStartTime(float(option(args, "--start", "-inf")))
+    tool.setEndTime(float(option(args, "--end", "inf")))
     excl = osim.ArrayStr()
-    for name in (_opt(args, "--exclude", "muscles") or "").split(","):
+    for name in (option(args, "--exclude", "muscles") or "").split(","):
         if name:
             excl.append(name)
     tool.setExcludedForces(excl)
@@ -133,22 +120,7 @@ def run_filter(args: list[str]) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    _quiet()
-    if not argv:
-        print(__doc__, file=sys.stderr)
-        return 2
-    cmd, rest = argv[0], argv[1:]
-    if cmd == "id":
-        res = run_id(rest)
-    elif cmd == "spline":
-        res = run_spline(rest)
-    elif cmd == "filter":
-        res = run_filter(rest)
-    else:
-        print(f"unknown subcommand {cmd!r}", file=sys.stderr)
-        return 2
-    print(json.dumps(res))
-    return 0
+    return dispatch(argv, {"id": run_id, "spline": run_spline, "filter": run_filter}, __doc__)
 
 
 if __name__ == "__main__":

@@ -28,57 +28,43 @@ inDegrees=no but holds degrees), hence this script.
 """
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
 
 import opensim as osim
-
-
-def _quiet() -> None:
-    try:
-        osim.Logger.setLevelString(__import__("os").environ.get("OSIM_LOG", "error"))
-    except Exception:  # older bindings
-        pass
-
-
-def _opt(args: list[str], name: str, default=None):
-    if name in args:
-        i = args.index(name)
-        return args[i + 1]
-    return default
+from osim_cli import dispatch, option
 
 
 def run_so(args: list[str]) -> dict:
     model_path, coords, out_dir = args[0], args[1], Path(args[2])
     out_dir.mkdir(parents=True, exist_ok=True)
-    name = _opt(args, "--name", "oracle")
+    name = option(args, "--name", "oracle")
     model = osim.Model(model_path)
-    acts = _opt(args, "--actuators")
+    acts = option(args, "--actuators")
     if acts:
         fs = osim.ForceSet(acts)
         for i in range(fs.getSize()):
             model.updForceSet().cloneAndAppend(fs.get(i))
-    for cname in (_opt(args, "--lock", "") or "").split(","):
+    for cname in (option(args, "--lock", "") or "").split(","):
         if cname:
             model.updCoordinateSet().get(cname).set_locked(True)
     model.finalizeFromProperties()
 
-    t0 = float(_opt(args, "--start", "-inf"))
-    t1 = float(_opt(args, "--end", "inf"))
+    t0 = float(option(args, "--start", "-inf"))
+    t1 = float(option(args, "--end", "inf"))
     so = osim.StaticOptimization()
     so.setName("StaticOptimization")
     so.setStartTime(t0)
     so.setEndTime(t1)
     so.setUseModelForceSet(True)
-    so.setActivationExponent(float(_opt(args, "--exponent", "2")))
+    so.setActivationExponent(float(option(args, "--exponent", "2")))
     so.setUseMusclePhysiology(True)
     so.setInDegrees(True)
-    tol = _opt(args, "--tol")
+    tol = option(args, "--tol")
     if tol is not None:  # optimizer_convergence_criterion (OpenSim's default 1e-4)
         so.setConvergenceCriterion(float(tol))
-    iters = _opt(args, "--max-iter")
+    iters = option(args, "--max-iter")
     if iters is not None:  # optimizer_max_iterations (default 100)
         so.setMaxIterations(int(iters))
     model.addAnalysis(so)
@@ -87,10 +73,10 @@ def run_so(args: list[str]) -> dict:
     tool.setName(name)
     tool.setModel(model)
     tool.setCoordinatesFileName(coords)
-    loads = _opt(args, "--loads")
+    loads = option(args, "--loads")
     if loads:
         tool.setExternalLoadsFileName(loads)
-    tool.setLowpassCutoffFrequency(float(_opt(args, "--cutoff", "-1")))
+    tool.setLowpassCutoffFrequency(float(option(args, "--cutoff", "-1")))
     tool.setInitialTime(t0)
     tool.setFinalTime(t1)
     tool.setResultsDir(str(out_dir))
@@ -109,18 +95,7 @@ def run_so(args: list[str]) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    _quiet()
-    if not argv:
-        print(__doc__, file=sys.stderr)
-        return 2
-    cmd, rest = argv[0], argv[1:]
-    if cmd == "so":
-        res = run_so(rest)
-    else:
-        print(f"unknown subcommand {cmd!r}", file=sys.stderr)
-        return 2
-    print(json.dumps(res))
-    return 0
+    return dispatch(argv, {"so": run_so}, __doc__)
 
 
 if __name__ == "__main__":
