@@ -38,6 +38,7 @@ import pandas as pd
 
 from footms.io.atomic import atomic_write_text
 from footms.io.errors import FootmsInputError
+from footms.io.input_files import read_input_text
 
 #: Header keys footms writes itself; other keys in ``Table.header`` are copied.
 _RESERVED = {"version", "nrows", "ncolumns", "indegrees", "datatype", "opensimversion"}
@@ -227,17 +228,7 @@ def read_storage(path: str | os.PathLike[str]) -> Table:
         When ``nRows``/``nColumns`` disagree with the data, or labels repeat.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise FootmsInputError(
-            f"{path}: Storage file not found; fix the path (relative paths are relative "
-            f"to {Path.cwd()})"
-        ) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
+    text = read_input_text(path, "Storage file")
     lines = text.splitlines()
 
     end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)

@@ -29,6 +29,7 @@ import numpy as np
 
 from footms.io.atomic import atomic_write_text
 from footms.io.errors import FootmsInputError
+from footms.io.input_files import read_input_text
 
 #: Accepted spellings of the Units field -> metres per unit.
 UNIT_SCALE: dict[str, float] = {
@@ -245,19 +246,7 @@ def _is_number(tok: str) -> bool:
 
 
 def _read_lines(path: Path) -> list[str]:
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise FootmsInputError(
-            f"{path}: marker file not found; fix the path (relative paths are relative "
-            f"to {Path.cwd()})"
-        ) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    return text.splitlines()
-
+    return read_input_text(path, "marker file").splitlines()
 
 def _problem(msg: str, strict: bool) -> None:
     if strict:
