@@ -20,5 +20,5 @@ simulate:
   #   coordinates: [hip_flexion_l, knee_angle_l, ankle_angle_l]
   ignore: [muscles]             # footms does not simulate muscles: leave them out knowingly
   max_penetration: 1.0          # a contact sphere sunk this fraction of its radius stops the run
-  compile: false                # true: compile the equations of motion to C (cached, needs gcc)
+  compile: null                 # native code: true / false; null: footms' default ($FOOTMS_NATIVE; small models compiled once, cached)
   figure: true
