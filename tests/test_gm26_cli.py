@@ -150,11 +150,20 @@ def test_linear_rhythms_ik_equals_opensim(built):
     assert math.isfinite(d.max())
 
 
-def test_run_says_the_gm26_foot_is_not_on_a_leg(built):
+def test_run_attaches_the_gm26_foot_to_the_leg(built):
     tmp = built[0]
     res = CliRunner().invoke(main, ["run", str(tmp / "sub-01"), "--until", "axes"])
     assert res.exit_code == 0, res.output
     lines = {ln.split()[0]: ln for ln in res.output.splitlines() if ln.startswith("  ") and ln.split()}
-    assert "not-applicable" in lines["attach"] and "gm26" in lines["attach"] and "not attached" in lines["attach"]
-    # a stage that needs a skipped stage is skipped too (not blocked), saying which
-    assert "not-applicable" in lines["torsion"] and "attach" in lines["torsion"] and "not-applicable" in lines["axes"]
+    assert " ran " in lines["attach"] and "gm26 foot on 3DGaitModel2392: 33 muscle points" in lines["attach"]
+    # the five-segment foot's axes report does not apply to the 26 bones, and says so
+    assert "not-applicable" in lines["axes"] and "five-segment" in lines["axes"]
+    att = tmp / "derivatives" / "footms" / "sub-01" / "attach"
+    for f in ("sub-01_attached.osim", "sub-01_attached_linearized.osim", "sub-01_constraints.yaml",
+              "muscle_points.csv", "attach.yaml"):
+        assert (att / f).is_file(), f
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = read_osim(att / "sub-01_attached.osim")
+    assert model.joint_of_child("talus_r").parent_body == "tibia_r" and "metatarsal1_r" in model.bodies
+    assert not any(m.body in ("calcn_r", "toes_r", "talus_r") for m in model.markers.values())

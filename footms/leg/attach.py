@@ -84,6 +84,8 @@ __all__ = [
     "GRF_BODIES",
     "proposed_afm_markers",
     "foot_muscles",
+    "check_generic_foot",
+    "prescale_table",
 ]
 
 #: the bodies of the personalized foot (+ side suffix)
@@ -158,21 +160,13 @@ def default_mesh_folders(subject=None, generic: Optional[Model] = None, extra=()
 
 
 # ------------------------------------------------------------------- attach
-def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Mapping[str, np.ndarray]] = None,
-                mesh_folders: Sequence = (), registration: str = "similarity", prescale: bool = True,
-                markers: bool = True, marker_prefix: Optional[str] = None, name: Optional[str] = None,
-                source: str = "", **placement) -> AttachResult:
-    """The generic model with ``foot`` in place of its talus/calcn/toes (see module doc).
+def check_generic_foot(gen: Model, sfx: str) -> tuple[str, set[str]]:
+    """The shank body above the generic talus and the generic foot bodies a personal foot replaces.
 
-    ``proposals`` (scan frame, ``afm_<ABBR>`` names) supply AFM foot markers
-    the landmark file lacks; ``mesh_folders`` are searched for the generic
-    tibia/fibula meshes (AFM shank markers). ``placement`` goes to
-    :func:`footms.leg.muscle_points.place_foot_muscle_points`
-    (``max_bone_distance``, ``max_registration_residual``, ``template``).
+    Returns ``(tibia, {talus<s>, calcn<s>, toes<s>})``. Raises FootmsInputError when the generic model
+    has no joint above the talus, its talus hangs from a foot body, or joints or wrap objects hang
+    from the bodies to be replaced.
     """
-    gen = load_generic(generic)
-    sfx = foot.suffix
-    notes: list[str] = []
     old = {b + sfx for b in GENERIC_FOOT_BODIES}
     try:
         ankle = gen.joint_of_child("talus" + sfx)
@@ -192,6 +186,25 @@ def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Map
             f"generic model '{gen.name}': wrap object(s) {', '.join(on_foot)} sit on the foot bodies that the "
             "personalized foot replaces; footms cannot place them on the personal bones. Fix: remove them (and "
             "the PathWraps over them) from the generic model.")
+    return tibia, old
+
+
+def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Mapping[str, np.ndarray]] = None,
+                mesh_folders: Sequence = (), registration: str = "similarity", prescale: bool = True,
+                markers: bool = True, marker_prefix: Optional[str] = None, name: Optional[str] = None,
+                source: str = "", **placement) -> AttachResult:
+    """The generic model with ``foot`` in place of its talus/calcn/toes (see module doc).
+
+    ``proposals`` (scan frame, ``afm_<ABBR>`` names) supply AFM foot markers
+    the landmark file lacks; ``mesh_folders`` are searched for the generic
+    tibia/fibula meshes (AFM shank markers). ``placement`` goes to
+    :func:`footms.leg.muscle_points.place_foot_muscle_points`
+    (``max_bone_distance``, ``max_registration_residual``, ``template``).
+    """
+    gen = load_generic(generic)
+    sfx = foot.suffix
+    notes: list[str] = []
+    tibia, old = check_generic_foot(gen, sfx)
 
     points = place_foot_muscle_points(foot, gen, registration=registration, source=source, **placement)
     ins = sorted(k for k in foot.landmarks_scan if k.startswith("ins_"))
@@ -278,7 +291,7 @@ def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Map
             placed_markers.append(pm)
 
     model.validate()
-    table = _prescale(gen, model, changed, prescale)
+    table = prescale_table(gen, model, changed, prescale)
     if prescale:
         for _, r in table.iterrows():
             m = model.muscles[r["muscle"]]
@@ -289,7 +302,9 @@ def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Map
     return AttachResult(model, foot, points, table, placed_markers, notes + list(foot.notes), gen.name)
 
 
-def _prescale(gen: Model, new: Model, muscles: Sequence[str], apply: bool) -> pd.DataFrame:
+def prescale_table(gen: Model, new: Model, muscles: Sequence[str], apply: bool) -> pd.DataFrame:
+    """Pre-scaling of ``muscles``: generic and new muscle-tendon length (m) at the default pose, their ratio,
+    and the optimal fibre / tendon slack lengths (m) scaled by it when ``apply``."""
     if not muscles:
         return pd.DataFrame(columns=["muscle"])
     L0 = muscle_lengths(gen, muscles)

@@ -4,7 +4,7 @@ Imports only opensim, numpy, json and sys (never casadi).
 
 Subcommands (SI: rad, m)::
 
-    assembled MODEL.osim POSES.json OUT.json
+    assembled MODEL.osim POSES.json OUT.json [--pairs PAIRS.json]
 
 POSES.json is ``{"coordinates": [names...], "poses": [[...], ...]}`` with the
 *independent* coordinates. Per pose every coordinate is first set to 0, the
@@ -16,6 +16,10 @@ accuracy 1e-12 instead of the default 1e-9). Writes
 per pose every coordinate's value, every body's origin and rotation in ground,
 every marker in ground and the largest position-constraint error
 (``State.getQErr``), plus which coordinates OpenSim reports as dependent.
+With ``--pairs PAIRS.json`` (``[[muscle, coordinate], ...]``) also, per pose,
+each listed muscle's path length (``getLength``) and
+``computeMomentArm(s, coordinate)`` in the assembled state (OpenSim's
+MomentArmSolver, which follows the couplers).
 """
 from __future__ import annotations
 
@@ -27,6 +31,12 @@ import opensim as osim
 
 
 def cmd_assembled(argv) -> None:
+    pairs = []
+    if "--pairs" in argv:
+        k = argv.index("--pairs")
+        with open(argv[k + 1]) as fh:
+            pairs = [tuple(p) for p in json.load(fh)]
+        argv = argv[:k] + argv[k + 2:]
     model_path, poses_path, out_path = argv
     try:
         osim.Logger.setLevelString("error")
@@ -53,7 +63,11 @@ def cmd_assembled(argv) -> None:
         "body_names": [b.getName() for b in bodies],
         "marker_names": [m.getName() for m in markers],
         "q": [], "body_origin": [], "body_rotation": [], "marker_position": [], "qerr": [],
+        "pairs": [list(p) for p in pairs], "lengths": [], "moment_arms": [],
     }
+    muscles = model.getMuscles()
+    mus_names = sorted({m for m, _ in pairs})
+    out["muscle_names"] = mus_names
     for pose in poses:
         for c in all_coords:
             c.setValue(state, 0.0, False)
@@ -75,6 +89,10 @@ def cmd_assembled(argv) -> None:
             p = m.getLocationInGround(state)
             mk.append([p.get(i) for i in range(3)])
         out["marker_position"].append(mk)
+        if pairs:
+            model.realizeVelocity(state)
+            out["lengths"].append([muscles.get(m).getLength(state) for m in mus_names])
+            out["moment_arms"].append([muscles.get(m).computeMomentArm(state, cset.get(c)) for m, c in pairs])
         qerr = state.getQErr()
         out["qerr"].append(max([abs(qerr.get(i)) for i in range(qerr.size())], default=0.0))
     with open(out_path, "w") as fh:

@@ -26,7 +26,7 @@ from footms.foot.build import build_subject_foot
 from footms.io.tables import write_table
 from footms.leg.attach import load_generic
 from footms.pipeline.context import StageContext
-from footms.pipeline.stages.build_foot import GM26_NOT_ATTACHED, foot_model
+from footms.pipeline.stages.build_foot import GM26_FIVE_SEGMENT_ONLY, foot_model
 from footms.pipeline.stage import StageOutput
 from footms.pipeline.stages.attach import attach_subject
 from footms.plots.figures import plot_axes_planes
@@ -82,7 +82,7 @@ def inputs(ctx: StageContext) -> list[Path]:
 def applicable(ctx: StageContext) -> Optional[str]:
     """Applies to the five-segment foot; a gm26 subject (its foot is not on a leg yet) is skipped, saying so."""
     if foot_model(ctx) == "gm26":
-        return GM26_NOT_ATTACHED
+        return GM26_FIVE_SEGMENT_ONLY
     return None
 
 

@@ -25,13 +25,13 @@ from footms.foot.report import write_foot_outputs
 from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
 
-__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_NOT_ATTACHED"]
+__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_FIVE_SEGMENT_ONLY"]
 
 IMPLEMENTATION = "footms.foot.build.build_subject_foot"
-#: why the stages after build-foot skip a gm26 subject
-GM26_NOT_ATTACHED = ("the subject's foot is the 26-bone gm26 foot (foot.model), which is not attached to a leg yet: "
-                     "use its gm26.osim with `footms ik --constraints gm26_constraints.yaml`; `foot.model: "
-                     "five_segment` runs this stage")
+#: why the stages of the five-segment foot's joints (axes, moment-arms) skip a gm26 subject
+GM26_FIVE_SEGMENT_ONLY = ("the subject's foot is the 26-bone gm26 foot (foot.model): this stage reports the five-segment "
+                          "foot's joint axes (talocrural, subtalar, Chopart, Lisfranc, MTP); `foot.model: five_segment` "
+                          "runs it")
 
 
 def inputs(ctx: StageContext) -> list[Path]:
