@@ -29,10 +29,12 @@ import pandas as pd
 
 from footms.io.errors import FootmsInputError
 
-__all__ = ["STEP_PERCENT", "stance_grid", "stance_curve", "subject_mean", "cov25", "rom_table"]
+__all__ = ["STEP_PERCENT", "GM26_ROM_FILE", "stance_grid", "stance_curve", "subject_mean", "cov25", "rom_table"]
 
 #: the seed's resampling interval, % of stance
 STEP_PERCENT = 0.5
+#: the ik stage's per-subject mean stance curves of a gm26 subject (read by the study report)
+GM26_ROM_FILE = "gm26_rom_stance.csv"
 
 
 def stance_grid(step: float = STEP_PERCENT) -> np.ndarray:

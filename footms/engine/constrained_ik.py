@@ -409,7 +409,11 @@ class ConstrainedIK:
         q = np.array(q0, float)
         locked = [c.locked for c in self.model.coordinates]
         q[locked] = self.default_q[locked]
-        q, cost, r, J, g = self._evaluate(q, o, seen_w, refs)
+        try:
+            q, cost, r, J, g = self._evaluate(q, o, seen_w, refs)
+        except ConstraintSolveError:  # a warm start (extrapolated) where Newton does not reach the rhythms:
+            q[self.hdep] = self.default_q[self.hdep]  # start the arch coordinates from neutral instead
+            q, cost, r, J, g = self._evaluate(q, o, seen_w, refs)
         f = self.free
         H = _mm(J.T, J)
         grad = np.einsum("ij,i->j", J, r)

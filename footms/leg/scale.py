@@ -87,6 +87,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
+from footms.foot.gm26.bones import BONES as GM26_BONES
 from footms.io.errors import FootmsInputError, require_interpreted
 from footms.io.setup_xml import IKCoordinateTask
 from footms.io.trc import MarkerTrial
@@ -250,12 +251,15 @@ def personalized_foot_bodies(model: Model) -> list[str]:
     A side counts as personalized when it has a ``calcaneus_<s>``,
     ``midfoot_<s>`` or ``forefoot_<s>`` body; then all of that side's
     ``talus``, ``calcaneus``, ``midfoot``, ``forefoot`` and ``toes`` bodies
-    are returned. Gait2392 (``calcn_r``, ...) has none.
+    are returned; a side with the 26-bone gm26 foot (a ``navicular_<s>``
+    body) gives its 26 bone bodies. Gait2392 (``calcn_r``, ...) has none.
     """
     out: list[str] = []
     for side in ("_r", "_l"):
         if any(seg + side in model.bodies for seg in _FOOT_MARKERS):
             out.extend(seg + side for seg in FOOT_SEGMENTS if seg + side in model.bodies)
+        elif "navicular" + side in model.bodies:  # the 26-bone gm26 foot: every bone is the subject's own
+            out.extend(b + side for b in GM26_BONES if b + side in model.bodies)
     return out
 
 

@@ -28,6 +28,7 @@ import pandas as pd
 
 from footms.io.atomic import atomic_write_text
 from footms.study.config import Study
+from footms.study.gm26_report import gm26_rom_results
 from footms.study.gravity_report import collect_shock, gravity_figures, shock_summary
 from footms.subject import stage_folder
 from footms import __version__
@@ -64,6 +65,7 @@ class StudyResults:
     marker_errors: pd.DataFrame = field(default_factory=pd.DataFrame)
     shock: pd.DataFrame = field(default_factory=pd.DataFrame)  # seed 004 Table 1 per group and gravity
     pgrf_methods: pd.DataFrame = field(default_factory=pd.DataFrame)  # subject, trial, method, choice, shares
+    gm26_rom: pd.DataFrame = field(default_factory=pd.DataFrame)  # seed 000 Table 4 over the gm26 subjects
 
 
 def _subject_table(study: Study, runs: dict) -> pd.DataFrame:
@@ -170,6 +172,11 @@ def study_results(study: Study, runs: Optional[dict] = None, figures: bool = Tru
             res.figures["marker_errors"] = fig.plot_marker_errors(
                 errs, out / "figures" / "foot_marker_errors.png",
                 title="IK RMS errors of the AFM foot markers, mean of the trials (thesis Figure 3.7)")
+    rom, rom_figs = gm26_rom_results(deriv, groups, out / "figures", figures, stage_folder("ik"))
+    if len(rom):
+        res.gm26_rom = rom
+        res.tables["gm26_rom"] = write_table(rom, out / "gm26_rom.csv")
+        res.figures.update(rom_figs)
     shock = collect_shock(deriv, groups, stage_folder("simulate"))
     if len(shock):
         res.shock = shock_summary(shock)
@@ -287,6 +294,15 @@ def html_report(res: StudyResults, title: Optional[str] = None) -> str:
                      + _table(t.reset_index(), digits=2))
         if "marker_errors" in res.figures:
             parts.append(_img(res.figures["marker_errors"]))
+    if len(res.gm26_rom):
+        n = int(res.gm26_rom["subjects"].iloc[0])
+        parts.append("<h2>gm26 foot: range of motion over stance (seed 000)</h2><p>The 26-bone foot's coordinates "
+                     "from IK with the kinematic rhythms, relative to heel strike, resampled every 0.5 % of stance, "
+                     f"mean over each subject's trials; over {n} subject(s): mean, largest and smallest RoM (deg), "
+                     "largest and smallest angle (deg) and COV25 (% of stance where the SD over subjects / mean RoM "
+                     "&lt; 0.25; needs &gt;= 2 subjects).</p>" + _table(res.gm26_rom, digits=2))
+        if "gm26_rom" in res.figures:
+            parts.append(_img(res.figures["gm26_rom"]))
     if len(res.shock):
         parts.append("<h2>Forward simulation under scaled gravity (seed 004)</h2><p>Stance from heel strike on "
                      "each subject's foot-leg model (plantar contact elements under the heel, MT1-5 heads and "

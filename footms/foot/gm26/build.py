@@ -44,7 +44,7 @@ from footms.foot.inertia import tensor_to_six
 from footms.foot.meshgeom import Bone, soft_extreme, taper, unit
 from footms.foot.axis_choice import landmarks_for_axes
 from footms.foot.propose import identify_digits
-from footms.foot.segments import REQUIRED_BONES, normalize_side, side_suffix
+from footms.foot.segments import REQUIRED_BONES, SHANK_BONES, normalize_side, side_suffix
 from footms.io.errors import FootmsInputError
 from footms.io.meshes import MeshWarning, mass_properties
 from footms.io.rhythm_constraints import ModelConstraints
@@ -231,6 +231,7 @@ class Gm26Foot:
                                     "weight": "hard" if h.weight is None else float(h.weight)}
                                    for h in self.heights],
             "neutral_heights_m": {k: float(x) for k, x in self.heights0.items()},
+            "five_segment_origins_model": {seg: v(sp.origin_model) for seg, sp in self.five.segments.items()},
             "contacts": [{"name": c.name, "points_of": c.body_a, "ellipsoid_of": c.body_b,
                           "radii_m": v(c.radii), "n_points": int(len(c.points))} for c in self.contacts],
             "notes": list(self.notes),
@@ -351,6 +352,12 @@ def build_gm26(bones: Mapping[str, object], landmarks: Mapping[str, object], sid
     sfx = side_suffix(side)
     notes: list[str] = []
     five_bones = {b: bones[b] for b in REQUIRED_BONES if b in bones}
+    # the phalanges too: landmarks on them (toe-muscle insertions) are checked against them
+    named_ph = [bones[p] for p in BONES if "phalanx" in p and p in bones]
+    ph = bones.get("phalanges") or [m for v in named_ph for m in ([v] if isinstance(v, trimesh.Trimesh) else v)]
+    if ph:
+        five_bones["phalanges"] = ph
+    five_bones.update({b: bones[b] for b in SHANK_BONES if b in bones})  # AFM shank points lie on them
     fopt = opt.foot
     if fopt.inertia != "mesh":
         fopt = FootOptions(**{**fopt.__dict__, "inertia": "mesh"})

@@ -39,7 +39,7 @@ from footms.io.errors import FootmsInputError
 from footms.model import Marker, Model
 
 __all__ = ["PROTOCOLS", "PlacedBonyMarker", "geometric_point", "protocol_markers", "dense_markers",
-           "add_markers", "DENSE_OFFSET", "afm_points"]
+           "add_markers", "DENSE_OFFSET", "afm_points", "five_segment_markers_to_bones"]
 
 #: protocol -> marker stem -> ("afm", AFM abbreviation) or ("geometry", point name)
 PROTOCOLS: dict[str, dict[str, tuple[str, str]]] = {
@@ -222,3 +222,36 @@ def afm_points(foot, landmarks: Mapping[str, np.ndarray]) -> tuple[dict[str, np.
     ps = propose_landmarks(meshes, foot.side, morphological=False)
     pts = {k: p.position for k, p in ps.points.items() if k.startswith("afm_")}
     return pts, [f"AFM bony points proposed on the meshes ({len(pts)}; the landmark file has none)"]
+
+
+#: five-segment segment -> the gm26 bones it holds
+_SEGMENT_BONES = {"talus": ("talus",), "calcaneus": ("calcaneus",),
+                  "midfoot": ("navicular", "cuboid", "medial_cuneiform", "intermediate_cuneiform", "lateral_cuneiform"),
+                  "forefoot": tuple(f"metatarsal{k}" for k in range(1, 6)),
+                  "toes": tuple(b for b in BONES if "phalanx" in b)}
+
+
+def five_segment_markers_to_bones(markers: Mapping[str, Marker], gm26_doc: Mapping, side_suffix: str
+                                  ) -> tuple[dict[str, Marker], list[str]]:
+    """Markers on the five-segment foot's bodies (``calcaneus_r``, ``forefoot_r``...) moved to the gm26 bones.
+
+    ``gm26_doc`` is ``gm26.yaml`` of build-foot (:meth:`footms.foot.gm26.build.Gm26Foot.to_dict`: the
+    bone origins and centres of mass and the five segments' origins, model frame, m). A marker keeps its
+    place in the foot model frame and goes to the bone of its segment whose centre of mass is nearest
+    (location in that bone's body frame). Other markers are kept. Returns ``(markers, notes)``.
+    """
+    seg_origin = {k: np.asarray(v, float) for k, v in gm26_doc.get("five_segment_origins_model", {}).items()}
+    bones = gm26_doc["bones"]
+    out, notes = {}, []
+    for name, m in markers.items():
+        seg = m.body[: -len(side_suffix)] if m.body.endswith(side_suffix) else None
+        if seg not in _SEGMENT_BONES or seg not in seg_origin:
+            out[name] = m
+            continue
+        p = seg_origin[seg] + np.asarray(m.location, float)
+        best = min(_SEGMENT_BONES[seg], key=lambda b: float(np.linalg.norm(
+            np.asarray(bones[b]["origin_model"], float) + np.asarray(bones[b]["mass_center_body"], float) - p)))
+        loc = p - np.asarray(bones[best]["origin_model"], float)
+        out[name] = Marker(name, f"{best}{side_suffix}", loc, fixed=m.fixed)
+        notes.append(f"{name}: {m.body} -> {best}{side_suffix}")
+    return out, notes

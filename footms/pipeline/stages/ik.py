@@ -5,25 +5,43 @@ time range, gap filling; side placeholders replaced): ``<stem>_ik.mot`` (degrees
 format) and the marker errors per trial (:func:`footms.analyses.ik.write_ik_outputs`), and
 ``ik_stride_mean.csv``: the coordinates over the first full stride of each trial, averaged
 (deg or m; :mod:`footms.pipeline.strides`).
+
+A gm26 subject (``foot.model: gm26``): the frames are solved with the rhythms the .osim cannot carry
+(``attach/<id>_constraints.yaml``: the arch heights, soft rhythms and the inter-tarsal non-penetration
+penalty; the couplers are in the model), and ``gm26_rom_stance.csv`` holds the foot coordinates over
+the first stance (heel strike to toe off) of each trial relative to heel strike, every 0.5 % of stance,
+and their mean over the trials (seed 000; :mod:`footms.analyses.rom`).
 """
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Mapping, Optional
 
 import numpy as np
+import pandas as pd
 
+from footms.util.gait_events import zeni_events
 from footms.analyses.ik import run_ik, write_ik_outputs
+from footms.analyses.rom import GM26_ROM_FILE, stance_curve, stance_grid, subject_mean
 from footms.engine import KinematicModel
+from footms.foot.gm26.bones import BONES as GM26_BONES
 from footms.io.errors import FootmsInputError
-from footms.io.setup_xml import ik_setup_from_mapping, read_ik_setup
+from footms.io.rhythm_constraints import read_constraints
+from footms.io.setup_xml import IKCoordinateTask, IKSetup, ik_setup_from_mapping, read_ik_setup
+from footms.io.tables import write_table
 from footms.io.trials import load_trial
 from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
+from footms.pipeline.stages.build_foot import foot_model
 from footms.pipeline.strides import trial_stride_curve, write_stride_mean
 
-__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "ik_trial", "ik_gate_limits", "ik_report_lines", "ik_setup_model"]
+__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "ik_trial", "ik_gate_limits", "ik_report_lines", "ik_setup_model",
+           "gm26_constraints_file", "gm26_prior", "GM26_PRIOR_WEIGHT"]
+
+#: weight (per rad^2; markers are normalised to 1 per m^2) of the neutral prior on the gm26 foot coordinates
+GM26_PRIOR_WEIGHT = 1e-4
 
 IMPLEMENTATION = "footms.analyses.ik.run_ik"
 
@@ -36,12 +54,40 @@ def applicable(ctx: StageContext) -> Optional[str]:
 def inputs(ctx: StageContext) -> list[Path]:
     """The scaled model and the trials' marker files (with ``gait.events: force_plate`` also their GRF)."""
     files = [ctx.model_path("scale")] + ctx.subject.trial_files("walking")
+    if foot_model(ctx) == "gm26":
+        files.append(gm26_constraints_file(ctx))
     if ctx.section("gait")["events"] == "force_plate":  # the stride curves then come from the GRF
         files += [f for wt in ctx.walking_trials() for f in wt.files() if f not in files]
     return files
 
 
-def ik_trial(model, markers, setup=None, settings: Optional[dict] = None, kinematic_model=None):
+def gm26_prior(model, setup, constraints, side: str):
+    """``setup`` (or a new one) with a weak coordinate task holding each independent gm26 foot coordinate
+    at its neutral 0 (:data:`GM26_PRIOR_WEIGHT`), except the talocrural and subtalar angles, the arch
+    rhythms' driven coordinates and coordinates the setup already has a task for; returns (setup, names).
+
+    Lab marker sets observe few of the 26 bones (Gait2392's: heel, midfoot and toe markers): without this
+    prior the unobserved coordinates drift from frame to frame to where the arch rhythms have no solution.
+    Its weight is far below the markers' (normalised to 1 per m^2), so it only fixes what they leave free.
+    """
+    sfx = "_r" if side == "right" else "_l"
+    out = copy.deepcopy(setup) if setup is not None else IKSetup(name="ik")
+    have = {t.name for t in out.coordinate_tasks}
+    driven = {h.dependent_coordinate for h in constraints.heights if h.hard}
+    foot = [n for n in model.independent_coordinate_names if n.endswith(sfx)
+            and model.joint_of_coordinate(n).child_body[: -len(sfx)] in GM26_BONES]
+    held = [n for n in foot if n not in driven and n not in have
+            and n not in (f"ankle_angle{sfx}", f"subtalar_angle{sfx}")]
+    out.tasks = list(out.tasks) + [IKCoordinateTask(n, True, GM26_PRIOR_WEIGHT, "manual_value", 0.0) for n in held]
+    return out, held
+
+
+def gm26_constraints_file(ctx: StageContext) -> Path:
+    """``attach/<id>_constraints.yaml``: the gm26 rhythms the attached .osim cannot carry."""
+    return ctx.stage_dir("attach") / f"{ctx.subject_id}_constraints.yaml"
+
+
+def ik_trial(model, markers, setup=None, settings: Optional[dict] = None, kinematic_model=None, constraints=None):
     """IK of one trial: the stage's step, also used by ``footms foot-so``.
 
     Parameters
@@ -56,6 +102,8 @@ def ik_trial(model, markers, setup=None, settings: Optional[dict] = None, kinema
         :func:`ik_gate_limits`); None: as ``setup`` says.
     kinematic_model : KinematicModel, optional
         Reused between trials of one model.
+    constraints : ModelConstraints, optional
+        The gm26 rhythms the .osim cannot carry (:func:`footms.analyses.ik.run_ik`).
 
     Returns
     -------
@@ -63,11 +111,11 @@ def ik_trial(model, markers, setup=None, settings: Optional[dict] = None, kinema
         Coordinates (rad, m) per frame and the marker errors (m).
     """
     if settings is None:
-        return run_ik(model, markers, setup, kinematic_model=kinematic_model)
+        return run_ik(model, markers, setup, kinematic_model=kinematic_model, constraints=constraints)
     gap = settings.get("gap_fill") or {}
     return run_ik(model, markers, setup, on_missing_marker=settings["on_missing_marker"],
                   gap_fill_frames=int(gap.get("max_frames", 0)), gap_fill_method=gap.get("method"),
-                  kinematic_model=kinematic_model, **ik_gate_limits(settings))
+                  kinematic_model=kinematic_model, constraints=constraints, **ik_gate_limits(settings))
 
 
 def ik_gate_limits(settings: Mapping) -> dict:
@@ -93,21 +141,73 @@ def run(ctx: StageContext, out: Path) -> StageOutput:
         ikcfg["time_range"] = cfg["time_range"]
     setup = ik_setup_from_mapping(ikcfg, base=ctx.subject_dir, where="config: ik") if ikcfg else None
     km = KinematicModel(model)
-    rms, curves = [], []
+    gm26 = foot_model(ctx) == "gm26"
+    cons = read_constraints(gm26_constraints_file(ctx)) if gm26 else None
+    rms, curves, stance, lines = [], [], [], []
+    if gm26:
+        setup, held = gm26_prior(model, setup, cons, ctx.subject.side)
+        lines.append(f"  gm26 rhythms from {gm26_constraints_file(ctx).name}; {len(held)} independent foot coordinates "
+                     f"held weakly at neutral (weight {GM26_PRIOR_WEIGHT:g}/rad^2)")
     for wt in ctx.walking_trials():
         loaded = load_trial(wt.markers)
-        res = ik_trial(model, loaded.markers, setup, cfg, km)
+        res = ik_trial(model, loaded.markers, setup, cfg, km, constraints=cons)
         res.name = wt.markers.stem
         write_ik_outputs(out, res)
         rms.append(float(np.mean(res.marker_error_rms)))
         curve = trial_stride_curve(ctx, loaded, res.time, res.q, wt=wt)
         if curve is not None:
             curves.append(curve)
+        if gm26:
+            sc, why = _stance_curve(ctx, loaded, res)
+            if sc is not None:
+                stance.append(sc)
+            lines.append(f"  {wt.markers.stem}: " + (why or f"stance {sc.shape[0]} samples") + ", marker RMS "
+                         f"{1e3 * rms[-1]:.2f} mm, {res.n_frames / max(res.seconds, 1e-9):.1f} frames/s")
+    if gm26:
+        lines += _write_gm26_rom(ctx, model, out, stance)
     rot = [model.coordinate(c).motion_type == "rotational" for c in model.coordinate_names]
     write_stride_mean(out / "ik_stride_mean.csv", curves, ["stride_pct"] + [
         f"{c}_{'deg' if r else 'm'}" for c, r in zip(model.coordinate_names, rot)], degrees=rot)
     return StageOutput(f"{len(rms)} trial(s), marker RMS {1e3 * np.mean(rms):.2f} mm, {len(curves)} stride(s)",
-                       [], {"marker_rms": rms})
+                       lines, {"marker_rms": rms})
+
+
+def _stance_curve(ctx: StageContext, loaded, res):
+    """The foot coordinates over the trial's first stance relative to heel strike (0.5 % steps), or
+    (None, why): the heel strike and toe off of the scanned side from the Zeni et al. events."""
+    gait = ctx.section("gait")
+    S = ctx.sides()["{S}"]
+    mk = loaded.markers
+    try:
+        sac = np.nanmean(np.stack([mk.marker(m) for m in gait["sacrum_markers"]]), axis=0)
+        ev = zeni_events(mk.time, mk.marker(S + gait["heel_marker"]), mk.marker(S + gait["toe_marker"]), sac)
+    except (KeyError, ValueError, FootmsInputError) as exc:
+        return None, f"no stance events ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+    t0, t1 = float(res.time[0]), float(res.time[-1])
+    for hs in ev.heel_strike:
+        after = [to for to in ev.toe_off if to > hs]
+        if t0 <= hs and after and after[0] <= t1:
+            return stance_curve(res.time, res.q, float(hs), float(after[0])), ""
+    return None, "no heel strike followed by a toe off inside the IK time range"
+
+
+def _write_gm26_rom(ctx: StageContext, model, out: Path, stance: list) -> list[str]:
+    """``gm26_rom_stance.csv``: % of stance and the mean stance curves (deg) of the foot coordinates."""
+    if not stance:
+        return ["  no stance curve for the gm26 RoM (no heel strike and toe off in the trials)"]
+    names = model.coordinate_names
+    sfx = "_r" if ctx.subject.side == "right" else "_l"
+    foot = [i for i, n in enumerate(names) if n.endswith(sfx) and model.joint_of_coordinate(n).child_body[:-2]
+            in GM26_BONES]
+    mean = subject_mean([c[:, foot] for c in stance])
+    table = pd.DataFrame(np.degrees(mean), columns=[f"{names[i]}_deg" for i in foot])
+    table.insert(0, "stance_pct", stance_grid())
+    table.insert(1, "trials", len(stance))
+    write_table(table, out / GM26_ROM_FILE)
+    rom = np.degrees(np.ptp(mean, axis=0))
+    big = np.argsort(rom)[::-1][:3]
+    return [f"  gm26 RoM over stance (mean of {len(stance)} trial(s)): {GM26_ROM_FILE}; largest: "
+            + ", ".join(f"{names[foot[k]]} {rom[k]:.1f} deg" for k in big)]
 
 
 def ik_report_lines(result, paths: dict) -> list[str]:
