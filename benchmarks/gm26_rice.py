@@ -62,7 +62,7 @@ def main() -> None:
     t_prep = time.perf_counter() - t
     print(f"gm26 foot built in {t_build:.1f} s; Rice model prepared in {t_prep:.1f} s (scale: tibia "
           f"{prep.factors['tibia']:.3f}, foot {prep.factors['foot']:.3f}; static foot-marker RMS before placement "
-          f"{1e3 * prep.static_rms:.1f} mm); {len(prep.model.markers)} markers; held weakly (unobserved): "
+          f"{1e3 * prep.static_rms:.1f} mm); {len(prep.model.markers)} markers; not observed at the static pose: "
           f"{', '.join(prep.unobserved)}")
     km = KinematicModel(prep.model)
     print(f"{'trial':32s} {'frames':>6s} {'s':>7s} {'s/frame':>8s} {'RMS mm':>7s} {'contact':>8s} {'depth mm':>8s}")

@@ -22,9 +22,13 @@ set. Step by step (:func:`prepare_rice_gm26`, :func:`run_rice_gm26_trial`; the d
 4. **IK per trial** with the rhythms (:func:`footms.analyses.ik.run_ik` with the
    :class:`~footms.io.rhythm_constraints.ModelConstraints`: couplers, hard arch heights, the
    inter-tarsal non-penetration penalty): markers low-pass filtered at the lab's 25 Hz, every placed
-   marker weight 1; the independent foot coordinates no marker observes (cuboid, cuneiforms, MT4,
-   lesser toes...) held weakly at 0 (:data:`UNOBSERVED_WEIGHT`). Reported per trial: marker RMS, the
-   frames with the contact penalty active and its deepest penetration, seconds.
+   marker weight 1; every independent foot coordinate but the ankle and subtalar angles held weakly at
+   its neutral 0 (:data:`UNOBSERVED_WEIGHT`, as the pipeline's ik stage does for gm26 subjects): the 15
+   foot markers leave bones without a marker (cuboid, cuneiforms, MT4, lesser toes) and chains of two
+   joints between marked bones (navicular - cuneiform 2 - MT2) barely determined, and the MTP rhythm
+   amplifies MTP5 four times from MTP1 and MTP2. The coordinates the markers do not observe at all at the
+   static pose (:func:`observability`) are reported. Reported per trial: marker RMS, the frames with the
+   contact penalty active and its deepest penetration, seconds.
 
 Units: SI inside (m, rad); tables in mm and deg.
 """
@@ -63,7 +67,7 @@ FOOT_DISTANCES = (("RPC", "RMH1"), ("RPC", "RMH5"), ("RMB1", "RMH1"), ("RMB5", "
 SHANK_MARKERS = ("RS1", "RS2", "RS3", "RS4", "RLKN", "RMKN")
 #: weight (per rad^2, markers normalised to 1 per m^2) holding the foot coordinates at 0 in the static pose
 STATIC_HOLD_WEIGHT = 1.0
-#: weight (per rad^2) holding the independent foot coordinates no marker observes at 0 during IK
+#: weight (per rad^2; markers normalised to 1 per m^2) of the neutral prior on the foot coordinates during IK
 UNOBSERVED_WEIGHT = 1e-4
 
 
@@ -221,7 +225,10 @@ def run_rice_gm26_trial(prep: RiceGm26, trial: RiceTrial, data: RiceData, *, kin
                        rate=mk.rate, units="m", source=mk.source)
     model = prep.model
     tasks = [IKMarkerTask(k, True, 1.0) for k in model.markers if k in mk.marker_names]
-    ctasks = [IKCoordinateTask(c, True, UNOBSERVED_WEIGHT, "manual_value", 0.0) for c in prep.unobserved]
+    driven = {h.dependent_coordinate for h in prep.constraints.heights if h.hard}
+    held = [c for c in model.independent_coordinate_names if c in prep.foot_coordinates and c not in driven
+            and c not in ("ankle_angle_r", "subtalar_angle_r")]
+    ctasks = [IKCoordinateTask(c, True, UNOBSERVED_WEIGHT, "manual_value", 0.0) for c in held]
     setup = IKSetup(name=trial.name, tasks=tasks + ctasks)
     t0 = _time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
