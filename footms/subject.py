@@ -74,7 +74,7 @@ KNOWN_KEYS = {
 }
 #: ``foot.model`` values: the five-segment foot (default) or the 26-bone Glasgow-Maastricht foot
 FOOT_MODELS = ("five_segment", "gm26")
-_FOOT_KEYS = {"model", "rhythms", "contact"}
+_FOOT_KEYS = {"model", "rhythms", "contact", "template", "template_landmarks"}
 
 
 @dataclass
@@ -228,10 +228,24 @@ class Subject:
             return tor
         return att if att.is_file() else None
 
+    @property
+    def gm26_template(self) -> Optional[Path]:
+        """The template subject's folder of gm26 template scaling (``foot.template``), or None."""
+        t = self.foot_settings.get("template")
+        return self.resolve(t) if t else None
+
+    @property
+    def template_landmarks_path(self) -> Optional[Path]:
+        """``foot.template_landmarks``: the surface landmarks on the template's scan, or None."""
+        t = self.foot_settings.get("template_landmarks")
+        return self.resolve(t) if t else None
+
     def input_files(self) -> list[Path]:
         """subject.yaml, the landmark file, every mesh file and the phalanx template files (what the
-        foot is built from)."""
+        foot is built from); with gm26 template scaling also the template subject's and its landmarks."""
         files = [self.yaml_path, self.landmarks_path]
+        if self.gm26_template is not None:
+            files += load_subject(self.gm26_template).input_files() + [self.template_landmarks_path]
         for sources in self.bones.values():
             files.extend(s.path for s in sources)
         if self.phalanx_template is not None and "phalanges" not in self.bones:
@@ -525,8 +539,10 @@ def load_subject(folder, require: tuple[str, ...] = REQUIRE_ALL) -> Subject:
     unknown_keys = sorted(set(data) - KNOWN_KEYS)
     if unknown_keys:
         problems.append(f"unknown key(s): {', '.join(unknown_keys)} (known: {', '.join(sorted(KNOWN_KEYS))})")
+    raw_foot = data.get("foot") if isinstance(data.get("foot"), dict) else {}
+    from_template = bool(raw_foot.get("template"))  # the gm26 template route: no bone meshes of its own
     for key in require:
-        if key not in data:
+        if key not in data and not (from_template and key == "bones"):
             problems.append(f"missing required key `{key}`")
 
     sid = str(data.get("id", ""))
@@ -631,6 +647,17 @@ def load_subject(folder, require: tuple[str, ...] = REQUIRE_ALL) -> Subject:
             problems.append(f"foot.model '{foot_model}' must be one of {', '.join(FOOT_MODELS)}")
         if "contact" in foot and not isinstance(foot["contact"], bool):
             problems.append(f"foot.contact must be true or false, got {foot['contact']!r}")
+        if foot.get("template"):
+            if foot_model != "gm26":
+                problems.append("foot.template (template scaling) needs foot.model: gm26")
+            tdir = _resolve(folder, foot["template"])
+            if not (tdir / SUBJECT_FILE).is_file():
+                problems.append(f"foot.template: no {SUBJECT_FILE} in {tdir} (give the template subject's folder)")
+            if not foot.get("template_landmarks"):
+                problems.append("foot.template needs foot.template_landmarks: the surface landmarks on the "
+                                "template's scan, with the names of this subject's landmark file")
+            elif not _resolve(folder, foot["template_landmarks"]).is_file():
+                problems.append(f"foot.template_landmarks file not found: {_resolve(folder, foot['template_landmarks'])}")
     trials = data.get("trials") or {}
     if not isinstance(trials, dict):
         problems.append("trials must be a mapping (e.g. static: file.trc, walking: [a.trc, b.trc])")

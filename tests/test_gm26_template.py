@@ -141,3 +141,41 @@ def test_scaled_template_carries_the_template_joints(real):
     model = gm26_model(sub)
     T = KinematicModel(model).body_transforms(np.zeros(len(model.coordinates)))[0]
     assert np.allclose(T[:, :3, :3], np.eye(3), atol=1e-12)
+
+
+@pytest.mark.shared
+def test_subject_yaml_template_route(real, tmp_path):
+    """A subject with only 16 surface landmarks and ``foot: {model: gm26, template: ...}``: build-foot warps the
+    template subject's gm26 foot onto it (here by a similarity, which the spline reproduces exactly: every joint
+    centre is the template's, 10 % further from the model origin), and attach puts it on the leg."""
+    import yaml
+    from click.testing import CliRunner
+
+    from cli.main import main
+
+    bones, lm = real["right"]
+    tpl = write_real_subject(tmp_path / "tpl", GEOMETRY, "right")
+    fmt = lambda d: "".join(f"{k}: [{', '.join(f'{x:.9f}' for x in np.asarray(v, float))}]\n" for k, v in d.items())  # noqa: E731
+    (tmp_path / "sub" ).mkdir()
+    (tmp_path / "sub" / "template_surface.yaml").write_text(fmt(lm))
+    R = Rotation.from_rotvec([0.05, 0.3, -0.1]).as_matrix()
+    b = np.array([0.2, -0.1, 0.05])
+    (tmp_path / "sub" / "surface_landmarks.yaml").write_text(fmt({k: 1.1 * R @ np.asarray(p) + b for k, p in lm.items()}))
+    (tmp_path / "sub" / "subject.yaml").write_text(yaml.safe_dump({
+        "id": "sub-T", "side": "right", "body_mass": 75.0, "mesh_units": "m", "landmarks": "surface_landmarks.yaml",
+        "foot": {"model": "gm26", "template": "../tpl", "template_landmarks": "template_surface.yaml"}}))
+    runner = CliRunner()
+    res = runner.invoke(main, ["build-foot", str(tmp_path / "sub")])
+    assert res.exit_code == 0, res.output
+    assert "template scaling: sub-01's gm26 foot (right) warped by a thin-plate spline on 16 surface landmarks" \
+        in res.output
+    doc = yaml.safe_load((tmp_path / "derivatives" / "footms" / "sub-T" / "foot" / "gm26.yaml").read_text())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = real_gm26("right")
+    for name, j in ref.joints.items():
+        assert np.abs(np.asarray(doc["joints"][name]["centre_model"]) - 1.1 * j.centre_model).max() < 1e-6, name
+    assert sum(v["mass"] for v in doc["bones"].values()) == pytest.approx(0.014 * 75.0)
+    res = runner.invoke(main, ["attach", str(tmp_path / "sub")])
+    assert res.exit_code == 0, res.output
+    assert "foot muscle path points: 33 on" in res.output, res.output

@@ -25,7 +25,14 @@ every point in the volume is moved by that non-affine map. Here:
   on the warped bones and landmarks with the warped template joints (not refitted:
   as the seed, the template's CT-defined joints are scaled; masses, inertias,
   rhythm points and contact ellipsoids come from the warped meshes; the
-  talocrural and subtalar axes from the warped landmarks).
+  talocrural and subtalar axes from the warped landmarks);
+* :func:`subject_gm26`: a subject's gm26 foot, from its own bones
+  (:func:`~footms.foot.gm26.build.build_subject_gm26`) or, when subject.yaml has
+  ``foot: {model: gm26, template: <template subject folder>, template_landmarks: <file>}``, by
+  template scaling: the template subject's gm26 foot (its CT bones and Table 2.2 landmarks; mirrored
+  when its side differs) warped by the thin-plate spline that maps ``template_landmarks`` (the surface
+  landmarks on the template's scan, template scan frame) onto the subject's landmark file (the same
+  names on the subject's surface scan).
 """
 from __future__ import annotations
 
@@ -36,13 +43,16 @@ import numpy as np
 import scipy.interpolate
 import trimesh
 
-from footms.foot.gm26.build import build_gm26
+from footms.foot.axis_choice import landmarks_for_axes
+from footms.foot.gm26.build import build_gm26, build_subject_gm26, gm26_options
+from footms.io.landmarks import read_landmarks
+from footms.subject import load_subject
 from footms.foot.gm26.joints import JointFit, joint_frame
 from footms.foot.meshgeom import unit
 from footms.io.errors import FootmsInputError
 
 __all__ = ["MIN_LANDMARKS", "ThinPlateWarp", "fit_warp", "mirror_z", "mirror_points", "warp_inputs",
-           "template_joint_fits", "scale_template"]
+           "template_joint_fits", "scale_template", "subject_gm26"]
 
 #: fewest landmarks for a 3-D thin-plate spline with its affine part (the seed uses 16)
 MIN_LANDMARKS = 5
@@ -206,3 +216,38 @@ def scale_template(template, bones: Mapping[str, object], landmarks: Mapping[str
     wb, wl = warp_inputs(bones, landmarks, warp)
     return build_gm26(wb, wl, template.side, body_mass, subject_id=subject_id, options=options,
                       source="template scaling", joint_fits=template_joint_fits(template, warp))
+
+
+def subject_gm26(subject, options=None):
+    """The gm26 foot of a :class:`footms.subject.Subject`: built from its bones, or by template scaling
+    (see the module doc) when subject.yaml names ``foot.template``.
+
+    Raises FootmsInputError naming subject.yaml for landmark sets that cannot define the warp (fewer
+    than :data:`MIN_LANDMARKS` shared names, degenerate or repeated points).
+    """
+    if subject.gm26_template is None:
+        return build_subject_gm26(subject, options)
+    tpl_sub = load_subject(subject.gm26_template)
+    opt = options or gm26_options(subject)
+    bones = tpl_sub.load_bones()
+    lm = tpl_sub.load_landmarks()
+    if tpl_sub.axes is not None:
+        lm = landmarks_for_axes(lm, tpl_sub.axes)
+    surf = read_landmarks(subject.template_landmarks_path, tpl_sub.landmark_units or tpl_sub.mesh_units)
+    if tpl_sub.side != subject.side:
+        bones = {k: [mirror_z(m) for m in v] for k, v in bones.items()}
+        lm = {k: mirror_points(p) for k, p in lm.items()}
+        surf = {k: mirror_points(p) for k, p in surf.items()}
+    target = subject.load_landmarks()
+    where = f"{subject.yaml_path}: foot.template_landmarks ({subject.template_landmarks_path.name}) and the landmark file"
+    try:
+        warp = fit_warp(surf, target, where)
+        template = build_gm26(bones, lm, subject.side, tpl_sub.body_mass or subject.body_mass,
+                              subject_id=tpl_sub.id, options=opt, source=str(tpl_sub.yaml_path))
+        foot = scale_template(template, bones, lm, warp, subject.body_mass, subject_id=subject.id, options=opt)
+    except FootmsInputError as exc:
+        raise FootmsInputError(f"{subject.yaml_path}: {exc}") from None
+    foot.notes.append(f"template scaling: {tpl_sub.id}'s gm26 foot ({tpl_sub.side}"
+                      + (", mirrored" if tpl_sub.side != subject.side else "")
+                      + f") warped by a thin-plate spline on {len(warp.names)} surface landmarks")
+    return foot

@@ -21,7 +21,8 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from footms.foot.build import FootOptions, build_subject_foot
-from footms.foot.gm26.build import build_subject_gm26, gm26_options
+from footms.foot.gm26.build import gm26_options
+from footms.foot.gm26.template import subject_gm26
 from footms.foot.gm26.markers import afm_points, protocol_markers
 from footms.leg.attach import (AttachResult, attach_foot, default_mesh_folders, load_generic, proposed_afm_markers,
                                write_attach_outputs)
@@ -73,7 +74,7 @@ def attach_subject_gm26(ctx: StageContext) -> Gm26AttachResult:
     settings: marker protocol, registration, pre-scaling, limits)."""
     cfg, bf = ctx.section("attach"), ctx.section("build_foot")
     sub = ctx.subject
-    foot = build_subject_gm26(sub, gm26_options(sub, foot=ctx.foot_options()))
+    foot = subject_gm26(sub, gm26_options(sub, foot=ctx.foot_options()))
     protocol = ctx.option("gm26_markers") or bf["gm26_markers"]
     markers, notes = [], []
     if protocol != "none":

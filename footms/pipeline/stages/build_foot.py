@@ -18,7 +18,8 @@ from typing import Optional
 import numpy as np
 
 from footms.foot.build import build_subject_foot
-from footms.foot.gm26.build import build_subject_gm26, gm26_options
+from footms.foot.gm26.build import gm26_options
+from footms.foot.gm26.template import subject_gm26
 from footms.foot.gm26.export import write_gm26_outputs
 from footms.foot.gm26.markers import afm_points, protocol_markers
 from footms.foot.report import write_foot_outputs
@@ -61,7 +62,7 @@ def _run_gm26(ctx: StageContext, out: Path) -> StageOutput:
     cfg = ctx.section("build_foot")
     protocol = ctx.option("gm26_markers") or cfg["gm26_markers"]
     root = ctx.option("gm26_root") or cfg["gm26_root"]
-    foot = build_subject_gm26(ctx.subject, gm26_options(ctx.subject, foot=ctx.foot_options()))
+    foot = subject_gm26(ctx.subject, gm26_options(ctx.subject, foot=ctx.foot_options()))
     markers, notes = [], []
     if protocol != "none":
         pts, notes = afm_points(foot, ctx.subject.load_landmarks()) if protocol != "dense" else ({}, [])
