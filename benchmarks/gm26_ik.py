@@ -64,7 +64,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="footms-bench-gm26-"))
     folder = write_real_subject(tmp / "sub-01", GEOMETRY, "right", extra={"foot": {"model": "gm26"}})
     t_build = _timed([*FOOTMS, "build-foot", str(folder), "--markers", "dense"])
-    out = tmp / "derivatives" / "footms" / "sub-01" / "gm26"
+    out = tmp / "derivatives" / "footms" / "sub-01" / "foot"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = read_osim(out / "gm26.osim")

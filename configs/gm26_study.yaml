@@ -15,7 +15,7 @@
 # TRIALS: as configs/real_feet_study.yaml, subject01's trials for all three (NOT the feet's owners'
 # motion; subject01's marker set has only heel, midfoot and toe markers on the foot, so most gm26 foot
 # coordinates are driven by the rhythms and held near neutral: the multi-segment lab recording with
-# the rhythms is benchmarks/gm26_rice.py). The demo cohort is not part of this study: its synthetic
+# the rhythms is benchmarks/gm26_lab.py). The demo cohort is not part of this study: its synthetic
 # feet have 5 phalanges (one per toe), not the 14 the gm26 foot needs (build-foot names the missing
 # ones).
 name: gm26

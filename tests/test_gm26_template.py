@@ -154,9 +154,9 @@ def test_subject_yaml_template_route(real, tmp_path):
     from cli.main import main
 
     bones, lm = real["right"]
-    tpl = write_real_subject(tmp_path / "tpl", GEOMETRY, "right")
+    write_real_subject(tmp_path / "tpl", GEOMETRY, "right")
     fmt = lambda d: "".join(f"{k}: [{', '.join(f'{x:.9f}' for x in np.asarray(v, float))}]\n" for k, v in d.items())  # noqa: E731
-    (tmp_path / "sub" ).mkdir()
+    (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "template_surface.yaml").write_text(fmt(lm))
     R = Rotation.from_rotvec([0.05, 0.3, -0.1]).as_matrix()
     b = np.array([0.2, -0.1, 0.05])
