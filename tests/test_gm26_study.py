@@ -52,6 +52,7 @@ def test_reduced_study_runs_the_gm26_foot_end_to_end(tmp_path):
 
     res = CliRunner().invoke(main, ["study", str(_reduced(tmp_path))])
     assert res.exit_code == 0, res.output
+    assert "gm26 rhythms, inter-tarsal contact penalty active in" in res.output and "1 stance curve(s)" in res.output
     d = tmp_path / "subjects" / "derivatives" / "footms"
     ik = d / "sub-R" / "ik"
     mot = read_storage(ik / "subject01_walk1_ik.mot")

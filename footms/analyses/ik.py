@@ -152,6 +152,11 @@ class IKResult:
         Wall time of the solve (excluding model compilation), s.
     name : str
         Trial/tool name used for output file names.
+    contact_frames : dict of str to int
+        With bone contacts (``constraints``): contact pair -> frames in which its non-penetration
+        penalty was active (pairs never active are absent).
+    frames_with_contact : int
+        Frames in which any contact penalty was active.
     """
 
     time: np.ndarray
@@ -173,6 +178,8 @@ class IKResult:
     gaps: list[GapReport] = field(default_factory=list)
     seconds: float = 0.0
     name: str = "ik"
+    contact_frames: dict = field(default_factory=dict)
+    frames_with_contact: int = 0
 
     def __post_init__(self) -> None:
         if self.units is None:
@@ -588,6 +595,7 @@ def run_ik(
                           kinematic_model=kinematic_model, step_tolerance=step_tolerance,
                           compile=compile)
     contact_frames: dict[str, int] = {}
+    any_contact = 0
     names = model.coordinate_names
     # gate marker_units before solving: mm data labelled m would be "fitted" for nothing
     default_x = np.asarray(solver.marker_positions(model.default_q())).reshape(-1, 3)
@@ -614,8 +622,10 @@ def run_ik(
         q, its[i], conv[i] = solver.solve(obs, start, q_ref_all[i], damping=1e-3 if i == 0 else 1e-8)
         Q[i] = q
         errs[i] = np.sqrt(np.sum((solver.last_marker_positions() - obs) ** 2, axis=1))
-        for pair in getattr(getattr(solver, "last", None), "active_contacts", ()):
+        active = getattr(getattr(solver, "last", None), "active_contacts", ())
+        for pair in active:
             contact_frames[pair] = contact_frames.get(pair, 0) + 1
+        any_contact += bool(active)
         if progress is not None and ((i + 1) % every == 0 or i + 1 == n):
             progress(i + 1, n)
     seconds = _time.perf_counter() - t_start
@@ -661,6 +671,8 @@ def run_ik(
         gaps=gap_report,
         seconds=seconds,
         name=(setup.name if setup is not None else None) or (Path(str(src)).stem if trial.source else "ik"),
+        contact_frames=dict(contact_frames),
+        frames_with_contact=int(any_contact),
     )
 
 

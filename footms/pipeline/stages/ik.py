@@ -144,6 +144,7 @@ def run(ctx: StageContext, out: Path) -> StageOutput:
     gm26 = foot_model(ctx) == "gm26"
     cons = read_constraints(gm26_constraints_file(ctx)) if gm26 else None
     rms, curves, stance, lines = [], [], [], []
+    n_contact = n_frames = 0
     if gm26:
         setup, held = gm26_prior(model, setup, cons, ctx.subject.side)
         lines.append(f"  gm26 rhythms from {gm26_constraints_file(ctx).name}; {len(held)} independent foot coordinates "
@@ -157,19 +158,28 @@ def run(ctx: StageContext, out: Path) -> StageOutput:
         curve = trial_stride_curve(ctx, loaded, res.time, res.q, wt=wt)
         if curve is not None:
             curves.append(curve)
+        n_contact += res.frames_with_contact
+        n_frames += res.n_frames
         if gm26:
             sc, why = _stance_curve(ctx, loaded, res)
             if sc is not None:
                 stance.append(sc)
-            lines.append(f"  {wt.markers.stem}: " + (why or f"stance {sc.shape[0]} samples") + ", marker RMS "
-                         f"{1e3 * rms[-1]:.2f} mm, {res.n_frames / max(res.seconds, 1e-9):.1f} frames/s")
+            contact = (f"inter-tarsal contact penalty active in {res.frames_with_contact} of {res.n_frames} frames ("
+                       + ", ".join(f"{k} {v}" for k, v in sorted(res.contact_frames.items())) + ")"
+                       if res.frames_with_contact else f"inter-tarsal contact penalty inactive ({res.n_frames} frames)")
+            lines.append(f"  {wt.markers.stem}: marker RMS {1e3 * rms[-1]:.2f} mm, {contact}, "
+                         f"{res.seconds / max(res.n_frames, 1):.3f} s/frame; "
+                         + (why or f"RoM stance curve of {sc.shape[0]} samples"))
     if gm26:
         lines += _write_gm26_rom(ctx, model, out, stance)
     rot = [model.coordinate(c).motion_type == "rotational" for c in model.coordinate_names]
     write_stride_mean(out / "ik_stride_mean.csv", curves, ["stride_pct"] + [
         f"{c}_{'deg' if r else 'm'}" for c, r in zip(model.coordinate_names, rot)], degrees=rot)
-    return StageOutput(f"{len(rms)} trial(s), marker RMS {1e3 * np.mean(rms):.2f} mm, {len(curves)} stride(s)",
-                       lines, {"marker_rms": rms})
+    summary = f"{len(rms)} trial(s), marker RMS {1e3 * np.mean(rms):.2f} mm, {len(curves)} stride(s)"
+    if gm26:
+        summary += (f"; gm26 rhythms, inter-tarsal contact penalty active in {n_contact} of {n_frames} frames, "
+                    f"{len(stance)} stance curve(s)")
+    return StageOutput(summary, lines, {"marker_rms": rms})
 
 
 def _stance_curve(ctx: StageContext, loaded, res):
