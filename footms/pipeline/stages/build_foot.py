@@ -5,7 +5,8 @@ Five-segment: writes ``foot.yaml``, ``foot_report.csv``, ``foot.png``, ``Geometr
 ``build_foot`` options (a value in subject.yaml wins; ``footms build-foot --inertia`` wins over both).
 
 gm26 (``build_foot.model: gm26``, subject.yaml ``foot: {model: gm26}`` or ``footms build-foot --model
-gm26``): the 26-bone Glasgow-Maastricht foot with its rhythms (:func:`footms.foot.gm26.build.build_subject_gm26`);
+gm26``): the 26-bone Glasgow-Maastricht foot with its rhythms (:func:`footms.foot.gm26.template.subject_gm26`:
+from the subject's bones, or by template scaling with subject.yaml ``foot.template``);
 writes ``gm26.osim``, ``gm26_linearized.osim``, ``gm26_constraints.yaml``, ``gm26.yaml``,
 ``gm26_joints.csv`` and ``Geometry/`` (:func:`footms.foot.gm26.export.write_gm26_outputs`), with the
 ``build_foot.gm26_markers`` protocol on the bones.
