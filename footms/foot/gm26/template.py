@@ -46,7 +46,6 @@ import trimesh
 from footms.foot.axis_choice import landmarks_for_axes
 from footms.foot.gm26.build import build_gm26, build_subject_gm26, gm26_options
 from footms.io.landmarks import read_landmarks
-from footms.subject import load_subject
 from footms.foot.gm26.joints import JointFit, joint_frame
 from footms.foot.meshgeom import unit
 from footms.io.errors import FootmsInputError
@@ -218,16 +217,22 @@ def scale_template(template, bones: Mapping[str, object], landmarks: Mapping[str
                       source="template scaling", joint_fits=template_joint_fits(template, warp))
 
 
-def subject_gm26(subject, options=None):
+def subject_gm26(subject, options=None, template_subject=None):
     """The gm26 foot of a :class:`footms.subject.Subject`: built from its bones, or by template scaling
     (see the module doc) when subject.yaml names ``foot.template``.
+
+    ``template_subject``: that template subject, loaded (:func:`footms.subject.load_subject` of
+    ``subject.gm26_template``; the caller reads it: this layer does no subject-folder I/O).
 
     Raises FootmsInputError naming subject.yaml for landmark sets that cannot define the warp (fewer
     than :data:`MIN_LANDMARKS` shared names, degenerate or repeated points).
     """
     if subject.gm26_template is None:
         return build_subject_gm26(subject, options)
-    tpl_sub = load_subject(subject.gm26_template)
+    if template_subject is None:
+        raise ValueError(f"{subject.yaml_path}: foot.template {subject.gm26_template}: pass the loaded template "
+                         "subject")
+    tpl_sub = template_subject
     opt = options or gm26_options(subject)
     bones = tpl_sub.load_bones()
     lm = tpl_sub.load_landmarks()

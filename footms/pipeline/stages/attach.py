@@ -21,15 +21,13 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from footms.foot.build import FootOptions, build_subject_foot
-from footms.foot.gm26.build import gm26_options
-from footms.foot.gm26.template import subject_gm26
 from footms.foot.gm26.markers import afm_points, protocol_markers
 from footms.leg.attach import (AttachResult, attach_foot, default_mesh_folders, load_generic, proposed_afm_markers,
                                write_attach_outputs)
 from footms.leg.gm26_attach import Gm26AttachResult, attach_gm26, write_gm26_attach_outputs
 from footms.leg.muscle_points import TEMPLATE_FILE
 from footms.pipeline.context import StageContext
-from footms.pipeline.stages.build_foot import foot_model
+from footms.pipeline.stages.build_foot import foot_model, gm26_foot
 from footms.pipeline.stage import StageOutput
 from footms.subject import Subject, load_subject
 
@@ -74,7 +72,7 @@ def attach_subject_gm26(ctx: StageContext) -> Gm26AttachResult:
     settings: marker protocol, registration, pre-scaling, limits)."""
     cfg, bf = ctx.section("attach"), ctx.section("build_foot")
     sub = ctx.subject
-    foot = subject_gm26(sub, gm26_options(sub, foot=ctx.foot_options()))
+    foot = gm26_foot(ctx)
     protocol = ctx.option("gm26_markers") or bf["gm26_markers"]
     markers, notes = [], []
     if protocol != "none":

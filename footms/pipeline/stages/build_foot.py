@@ -26,8 +26,9 @@ from footms.foot.gm26.markers import afm_points, protocol_markers
 from footms.foot.report import write_foot_outputs
 from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
+from footms.subject import load_subject
 
-__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_FIVE_SEGMENT_ONLY"]
+__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_FIVE_SEGMENT_ONLY", "gm26_foot"]
 
 IMPLEMENTATION = "footms.foot.build.build_subject_foot"
 #: why the stages of the five-segment foot's joints (axes, moment-arms) skip a gm26 subject
@@ -59,11 +60,19 @@ def foot_model(ctx: StageContext) -> str:
     return str(ctx.section("build_foot")["model"])
 
 
+def gm26_foot(ctx: StageContext):
+    """The subject's gm26 foot (:func:`footms.foot.gm26.template.subject_gm26`: its own bones, or its
+    ``foot.template`` subject warped onto it), with the stage's five-segment options."""
+    sub = ctx.subject
+    tpl = load_subject(sub.gm26_template) if sub.gm26_template is not None else None
+    return subject_gm26(sub, gm26_options(sub, foot=ctx.foot_options()), tpl)
+
+
 def _run_gm26(ctx: StageContext, out: Path) -> StageOutput:
     cfg = ctx.section("build_foot")
     protocol = ctx.option("gm26_markers") or cfg["gm26_markers"]
     root = ctx.option("gm26_root") or cfg["gm26_root"]
-    foot = subject_gm26(ctx.subject, gm26_options(ctx.subject, foot=ctx.foot_options()))
+    foot = gm26_foot(ctx)
     markers, notes = [], []
     if protocol != "none":
         pts, notes = afm_points(foot, ctx.subject.load_landmarks()) if protocol != "dense" else ({}, [])
