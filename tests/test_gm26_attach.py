@@ -95,3 +95,38 @@ def test_attached_model_matches_opensim(attached, tmp_path):
     print(f"gm26 on Gait2392: max |moment arm footms - OpenSim| = {diff:.2e} m over {ours.size} values")
     assert diff < 1e-6
     assert np.abs(theirs).max() > 0.02
+
+
+@pytest.mark.oracle
+def test_linearized_model_loads_and_assembles_in_opensim(attached, tmp_path):
+    """<id>_attached_linearized.osim (the arch rhythms as 16-argument linear couplers too): OpenSim 4.6
+    reports the 14 coupled coordinates as dependent and assembles the same pose as footms (1e-9)."""
+    from oracle import need_opensim, run_oracle
+
+    need_opensim()
+    foot, res = attached
+    files = write_gm26_attach_outputs(res, tmp_path / "attach")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = read_osim(files["opensim_model"])
+    assert len(model.constraints) == len(foot.couplers) + 4
+    km = KinematicModel(model)
+    names = model.coordinate_names
+    vary = [c for c in model.independent_coordinate_names if c in foot.coordinate_names()]
+    rng = np.random.default_rng(7)
+    Q = np.zeros((3, len(names)))
+    for c in vary:
+        lo, hi = model.coordinate(c).range
+        Q[:, names.index(c)] = rng.uniform(0.05 * lo, 0.05 * hi, size=len(Q))
+    Qc = km.complete(Q)
+    (tmp_path / "poses.json").write_text(json.dumps({"coordinates": vary,
+                                                     "poses": Q[:, [names.index(c) for c in vary]].tolist()}))
+    run_oracle("opensim_gm26.py", ["assembled", files["opensim_model"], tmp_path / "poses.json", tmp_path / "o.json"])
+    o = json.loads((tmp_path / "o.json").read_text())
+    assert sorted(o["dependent"]) == sorted(model.dependent_coordinate_names)
+    assert len(o["dependent"]) == len(foot.couplers) + 4
+    perm = [o["coordinate_names"].index(n) for n in names]
+    assert np.abs(np.asarray(o["q"])[:, perm] - Qc).max() < 1e-9
+    X = km.marker_positions(Qc)
+    mi = [o["marker_names"].index(m) for m in km.marker_names]
+    assert np.abs(np.asarray(o["marker_position"])[:, mi] - X).max() < 1e-9
