@@ -129,6 +129,7 @@ ik:
   max_marker_rms_mm: 40.0  # plausibility gate marker_rms: largest mean (over the frames) marker RMS error of a trial, mm (null: no gate)
   max_unconverged_percent: 10.0  # plausibility gate ik_convergence: largest share of frames that did not converge, % (null: no gate)
   max_marker_scale_ratio: 3.0  # plausibility gate marker_units: largest factor between the trial's and the model's marker distances (null: no gate)
+  gm26_prior_weight: 0.0001  # gm26 foot: weight (per rad^2; markers 1 per m^2) holding every independent foot coordinate but ankle and subtalar at neutral (0: off)
 
 # `footms pgrf`: the scanned foot's plate GRF of each walking trial split into partial loads on
 # calcaneus, midfoot, forefoot and toes (seed 001 Appendix C); id and so then use them (the other

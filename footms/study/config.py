@@ -281,6 +281,8 @@ PIPELINE_SCHEMA: dict[str, Any] = {
                                        "that did not converge, % (null: no gate)", nullable=True),
         "max_marker_scale_ratio": Opt("float", 3.0, "plausibility gate marker_units: largest factor between the "
                                       "trial's and the model's marker distances (null: no gate)", nullable=True),
+        "gm26_prior_weight": Opt("float", 1e-4, "gm26 foot: weight (per rad^2; markers 1 per m^2) holding every "
+                                 "independent foot coordinate but ankle and subtalar at neutral (0: off)", minimum=0.0),
     },
     "pgrf": {
         "_help": "`footms pgrf`: the scanned foot's plate GRF of each walking trial split into partial loads on "

@@ -61,9 +61,10 @@ def inputs(ctx: StageContext) -> list[Path]:
     return files
 
 
-def gm26_prior(model, setup, constraints, side: str):
+def gm26_prior(model, setup, constraints, side: str, weight: float = None):
     """``setup`` (or a new one) with a weak coordinate task holding each independent gm26 foot coordinate
-    at its neutral 0 (:data:`GM26_PRIOR_WEIGHT`), except the talocrural and subtalar angles, the arch
+    at its neutral 0 (``weight`` per rad^2, default :data:`GM26_PRIOR_WEIGHT`; the config's
+    ``ik.gm26_prior_weight``; 0: none), except the talocrural and subtalar angles, the arch
     rhythms' driven coordinates and coordinates the setup already has a task for; returns (setup, names).
 
     Lab marker sets observe few of the 26 bones (Gait2392's: heel, midfoot and toe markers): without this
@@ -78,7 +79,10 @@ def gm26_prior(model, setup, constraints, side: str):
             and model.joint_of_coordinate(n).child_body[: -len(sfx)] in GM26_BONES]
     held = [n for n in foot if n not in driven and n not in have
             and n not in (f"ankle_angle{sfx}", f"subtalar_angle{sfx}")]
-    out.tasks = list(out.tasks) + [IKCoordinateTask(n, True, GM26_PRIOR_WEIGHT, "manual_value", 0.0) for n in held]
+    w = GM26_PRIOR_WEIGHT if weight is None else float(weight)
+    if w <= 0:
+        return out, []
+    out.tasks = list(out.tasks) + [IKCoordinateTask(n, True, w, "manual_value", 0.0) for n in held]
     return out, held
 
 
@@ -146,9 +150,10 @@ def run(ctx: StageContext, out: Path) -> StageOutput:
     rms, curves, stance, lines = [], [], [], []
     n_contact = n_frames = 0
     if gm26:
-        setup, held = gm26_prior(model, setup, cons, ctx.subject.side)
+        w = float(cfg.get("gm26_prior_weight", GM26_PRIOR_WEIGHT))
+        setup, held = gm26_prior(model, setup, cons, ctx.subject.side, w)
         lines.append(f"  gm26 rhythms from {gm26_constraints_file(ctx).name}; {len(held)} independent foot coordinates "
-                     f"held weakly at neutral (weight {GM26_PRIOR_WEIGHT:g}/rad^2)")
+                     f"held weakly at neutral (ik.gm26_prior_weight {w:g}/rad^2)")
     for wt in ctx.walking_trials():
         loaded = load_trial(wt.markers)
         res = ik_trial(model, loaded.markers, setup, cfg, km, constraints=cons)
