@@ -61,7 +61,7 @@ from footms.io.trc import MarkerTrial
 from footms.model import Model
 from footms.util.gait_events import runs
 from footms.engine.compile import compile_function
-from footms.engine.constrained_ik import ConstrainedIKSolver
+from footms.engine.constrained_ik import ConstrainedIKSolver, ConstraintSolveError
 from footms.engine.ik_solver import IKSolver, IKWarning
 from footms.util import gates
 from footms.io.atomic import atomic_write_text
@@ -619,7 +619,15 @@ def run_ik(
             start = 2.0 * Q[i - 1] - Q[i - 2]
         else:
             start = q
-        q, its[i], conv[i] = solver.solve(obs, start, q_ref_all[i], damping=1e-3 if i == 0 else 1e-8)
+        try:
+            q, its[i], conv[i] = solver.solve(obs, start, q_ref_all[i], damping=1e-3 if i == 0 else 1e-8)
+        except ConstraintSolveError as exc:  # the gm26 arch rhythms from an extrapolated start
+            if i == 0:
+                raise _rhythm_error(src, t_sel[i], exc) from None
+            try:
+                q, its[i], conv[i] = solver.solve(obs, Q[i - 1], q_ref_all[i], damping=1e-8)
+            except ConstraintSolveError as exc2:
+                raise _rhythm_error(src, t_sel[i], exc2) from None
         Q[i] = q
         errs[i] = np.sqrt(np.sum((solver.last_marker_positions() - obs) ** 2, axis=1))
         active = getattr(getattr(solver, "last", None), "active_contacts", ())
@@ -674,6 +682,16 @@ def run_ik(
         contact_frames=dict(contact_frames),
         frames_with_contact=int(any_contact),
     )
+
+
+def _rhythm_error(src, t: float, exc: Exception) -> FootmsInputError:
+    """The clear stop when no pose obeys the arch-height rhythms at a frame (markers leave coordinates free)."""
+    return FootmsInputError(
+        f"{src}: at t = {t:g} s {exc}. The markers leave foot coordinates undetermined (bones without a marker), "
+        "and they drift to where the arch rhythms have no solution. Fix: hold the foot coordinates the markers do "
+        "not determine with IK coordinate tasks (weight ~1e-4 per rad^2, value 0, e.g. in the IK setup's "
+        "IKCoordinateTasks); `footms run` does this for gm26 subjects (ik.gm26_prior_weight), or use more foot "
+        "markers (a multi-segment protocol: build-foot --markers afm|rice|ofm)")
 
 
 def _constrained_solver(model: Model, used, w_used, tasks, constraints: "ModelConstraints", kinematic_model):

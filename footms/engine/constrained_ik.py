@@ -368,9 +368,12 @@ class ConstrainedIK:
             return np.zeros(0)
         return np.asarray(self._fg(q), float).ravel()
 
-    def marker_positions(self, q: np.ndarray) -> np.ndarray:
-        """(n_markers, 3) model markers at ``q`` (hard constraints solved, couplers applied), m."""
-        q, _ = self.satisfy(np.asarray(q, float))
+    def marker_positions(self, q: np.ndarray, satisfied: bool = False) -> np.ndarray:
+        """(n_markers, 3) model markers at ``q`` (hard constraints solved, couplers applied), m.
+
+        ``satisfied``: ``q`` is a solution of :meth:`solve` (its hard constraints already hold), used as it is.
+        """
+        q = np.asarray(q, float) if satisfied else self.satisfy(np.asarray(q, float))[0]
         x = np.asarray(self._f(q)[0], float).ravel()
         return x.reshape(-1, 3)
 
@@ -522,4 +525,4 @@ class ConstrainedIKSolver:
 
     def last_marker_positions(self) -> np.ndarray:
         """(n_markers, 3) model markers at the last solution, m."""
-        return self.ik.marker_positions(self.last.q)
+        return self.ik.marker_positions(self.last.q, satisfied=True)
