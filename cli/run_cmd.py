@@ -10,7 +10,8 @@ import click
 from cli.common import cli_errors
 from cli.options import FILE, FOLDER
 from footms.pipeline.runner import run_subject
-from footms.study.config import STAGE_ORDER, subject_run_settings
+from footms.study.config import STAGE_ORDER
+from footms.study.study_file import subject_run_settings
 
 
 @click.command("run")

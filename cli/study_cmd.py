@@ -9,10 +9,12 @@ from typing import Optional
 import click
 
 from cli.common import cli_errors
-from cli.options import FILE, executor_from, executor_options
+from cli.executor_options import executor_from, executor_options
+from cli.options import FILE
 from footms.pipeline.cohort import run_study, study_warnings
 from footms.pipeline.makefile import write_study_makefile
-from footms.study.config import STAGE_ORDER, load_study
+from footms.study.config import STAGE_ORDER
+from footms.study.study_file import load_study
 from footms.study.report import study_results, summary_lines, write_report
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from footms.study.config import (STUDY_SCHEMA, FootmsConfigError, default_config_text, defaults, load_config,
-                                 load_study, validate)
+from footms.study.config import STUDY_SCHEMA, FootmsConfigError, default_config_text, defaults, load_config, validate
+from footms.study.study_file import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"

@@ -18,7 +18,7 @@ from footms.datasets import demo
 from footms.pipeline.cohort import run_study
 from footms.pipeline.executor import DaskExecutor, LocalExecutor, make_executor
 from footms.io.errors import FootmsInputError
-from footms.study.config import load_study
+from footms.study.study_file import load_study
 
 STAGES = ["build-foot", "attach", "torsion", "axes", "moment-arms"]
 FAST = {"build_foot": {"png": False}, "axes": {"png": False}, "moment_arms": {"png": False, "points": 5},

@@ -54,7 +54,7 @@ def test_config_validates_and_names_its_trials():
 
 def test_missing_shared_data_is_a_clear_error(tmp_path):
     from footms.io.errors import FootmsInputError
-    from footms.study.config import load_study
+    from footms.study.study_file import load_study
 
     missing = tmp_path / "nowhere" / "data"
     p = _study_copy(tmp_path, shared=missing)
@@ -102,7 +102,7 @@ def test_left_meshes_mirror_the_right():
 
 @pytest.mark.shared
 def test_runs_end_to_end_on_both_feet(real_study):
-    from footms.study.config import load_study
+    from footms.study.study_file import load_study
 
     subj = real_study["subjects"]
     st = load_study(real_study["study"])
@@ -206,7 +206,7 @@ def test_talocrural_and_subtalar_axes_are_reported(real_study):
 
 @pytest.mark.shared
 def test_rerun_is_a_no_op(real_study):
-    from footms.study.config import load_study
+    from footms.study.study_file import load_study
     from footms.pipeline.cohort import run_study
 
     subj = real_study["subjects"]

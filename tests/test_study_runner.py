@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from cli.main import main
 from footms.datasets import demo
-from footms.study.config import load_study
+from footms.study.study_file import load_study
 from footms.pipeline.makefile import write_study_makefile
 from footms.pipeline.runner import StageFailed, run_subject
 from footms.util.paths import relative_path

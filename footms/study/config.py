@@ -42,8 +42,6 @@ from footms.util.settings import SETTINGS
 from footms.subject import derivatives_root
 from footms.util.gait_events import CONTACT_THRESHOLD_N
 import textwrap
-from footms.datasets.demo import make_demo_cohort
-from footms.datasets.real_feet import SUBJECTS, make_real_feet_cohort, shared_data_dir
 
 __all__ = [
     "Opt",
@@ -60,11 +58,11 @@ __all__ = [
     "defaults",
     "deep_merge",
     "load_config",
-    "load_study",
     "default_config_text",
     "canonical_hash",
     "DEFAULT_CONFIG",
-    "subject_run_settings",
+    "read_config_file",
+    "suggest_key",
 ]
 
 
@@ -462,7 +460,8 @@ def canonical_hash(obj) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _suggest(key: str, known: Iterable[str]) -> str:
+def suggest_key(key: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``known`` to a misspelt ``key`` ('' when none is close)."""
     close = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.5)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
@@ -509,7 +508,7 @@ def _check_value(opt: Opt, value, where: str, base: Optional[Path], problems: li
     if k == "choice":
         if value not in (opt.choices or ()):
             problems.append(f"{where}: {value!r} is not one of {', '.join(map(str, opt.choices or ()))}"
-                            + _suggest(str(value), map(str, opt.choices or ())))
+                            + suggest_key(str(value), map(str, opt.choices or ())))
         return
     if k == "range":
         ok = (isinstance(value, (list, tuple)) and len(value) == 2
@@ -552,7 +551,7 @@ def _validate(schema: Mapping[str, Any], data, prefix: str, base: Optional[Path]
     for key, value in data.items():
         where = f"{prefix}.{key}" if prefix else str(key)
         if key not in schema or key == "_help":
-            problems.append(f"{where}: unknown key{_suggest(str(key), known)}; known keys"
+            problems.append(f"{where}: unknown key{suggest_key(str(key), known)}; known keys"
                             f"{' of ' + prefix if prefix else ''}: {', '.join(known)}")
             continue
         spec = schema[key]
@@ -573,7 +572,14 @@ def validate(data, schema: Mapping[str, Any] = PIPELINE_SCHEMA, source: str = "c
         raise FootmsConfigError(f"{source}: {len(problems)} problem(s):\n  - " + "\n  - ".join(problems))
 
 
-def _read_yaml(path: Path, what: str) -> dict:
+def read_config_file(path: Path, what: str) -> dict:
+    """The mapping a YAML config file holds (``what`` names the kind of file in the messages).
+
+    Raises
+    ------
+    FootmsConfigError
+        The file is unreadable, not YAML, or not a mapping.
+    """
     try:
         data = read_yaml(path, what)
     except FootmsInputError as exc:
@@ -623,7 +629,7 @@ def load_config(path=None, overrides: Optional[Mapping] = None, overrides_source
     src = None
     if path is not None:
         src = Path(path)
-        user = _read_yaml(src, "pipeline config")
+        user = read_config_file(src, "pipeline config")
         validate(user, PIPELINE_SCHEMA, str(src), src.parent)
         data = deep_merge(data, user)
         layers.append(str(src))
@@ -728,101 +734,3 @@ class Study:
     def section(self, name: str) -> dict:
         """A copy of one section (``attach``, ``gait``, or a stage name)."""
         return copy.deepcopy(self.data.get(name) or {})
-
-
-_SUBJECT_KEYS = ("id", "group", "trials", "overrides", "folder")
-
-
-def load_study(path, *, generate: bool = True) -> Study:
-    """Read and validate a study config; subjects resolved (all problems listed at once).
-
-    With ``generate`` and ``generate: demo`` in the file, a missing
-    ``subjects_dir`` is filled with the demo cohort first; with ``generate:
-    real-feet`` the two real-feet subjects are written (or left as they are
-    when up to date) from the shared data (:mod:`footms.datasets.real_feet`).
-    """
-    path = Path(path)
-    raw = _read_yaml(path, "study config")
-    validate(raw, STUDY_SCHEMA, str(path), path.parent)
-    data = deep_merge(defaults(STUDY_SCHEMA), raw)
-    name = data.get("name") or path.stem
-    sdir = Path(str(data.get("subjects_dir") or ".")).expanduser()
-    if not sdir.is_absolute():
-        sdir = (path.parent / sdir).resolve()
-    if data.get("generate") == "demo" and generate and not any(sdir.glob("sub-*/subject.yaml")):
-        make_demo_cohort(sdir, study_config=False)
-    if data.get("generate") == "real-feet" and generate:
-        ids = [str(e["id"] if isinstance(e, Mapping) else e) for e in (data.get("subjects") or SUBJECTS)]
-        make_real_feet_cohort(sdir, shared_data_dir(data.get("shared_data"), path.parent),
-                              subjects=[i for i in ids if i in SUBJECTS])
-    if not sdir.is_dir():
-        raise FootmsConfigError(f"{path}: subjects_dir: folder not found: {sdir}. Fix: correct subjects_dir "
-                                "(relative to the study file)" + ("" if data.get("generate") else
-                                                                  " or add `generate: demo`"))
-    problems = []
-    if data.get("overrides"):
-        try:
-            validate(data["overrides"], PIPELINE_SCHEMA, f"{path}: overrides")
-        except FootmsConfigError as exc:
-            problems.append(str(exc))
-    subjects: list[StudySubject] = []
-    entries = data.get("subjects")
-    if entries is None:
-        entries = sorted(p.parent.name for p in sdir.glob("sub-*/subject.yaml"))
-        if not entries:
-            problems.append(f"subjects: none given and no sub-*/subject.yaml in {sdir}")
-    seen = set()
-    for i, e in enumerate(entries):
-        where = f"subjects[{i}]"
-        if isinstance(e, str):
-            e = {"id": e}
-        if not isinstance(e, Mapping) or "id" not in e:
-            problems.append(f"{where}: expected a subject id or a mapping with `id`, got {e!r}")
-            continue
-        unknown = [k for k in e if k not in _SUBJECT_KEYS]
-        for k in unknown:
-            problems.append(f"{where}.{k}: unknown key{_suggest(k, _SUBJECT_KEYS)}; known keys: "
-                            f"{', '.join(_SUBJECT_KEYS)}")
-        sid = str(e["id"])
-        if sid in seen:
-            problems.append(f"{where}: subject {sid} listed twice")
-        seen.add(sid)
-        folder = Path(str(e.get("folder", sid)))
-        folder = folder if folder.is_absolute() else sdir / folder
-        if not (folder / "subject.yaml").is_file():
-            problems.append(f"{where}: subject folder {folder} has no subject.yaml")
-        over = e.get("overrides") or {}
-        if over:
-            try:
-                validate(over, PIPELINE_SCHEMA, f"{where}.overrides")
-            except FootmsConfigError as exc:
-                problems.append(str(exc))
-        subjects.append(StudySubject(sid, folder, e.get("group"), dict(e.get("trials") or {}), dict(over)))
-    if problems:
-        raise FootmsConfigError(f"{path}: {len(problems)} problem(s):\n  - " + "\n  - ".join(problems))
-    cfg = data.get("config")
-    cfg_path = None
-    if cfg:
-        cfg_path = Path(cfg).expanduser()
-        cfg_path = cfg_path if cfg_path.is_absolute() else (path.parent / cfg_path).resolve()
-    return Study(str(name), path.resolve(), data, sdir, cfg_path, subjects)
-
-
-def subject_run_settings(subject_dir, config_file=None, study_file=None) -> tuple[PipelineConfig, Optional[dict],
-                                                                                  Optional[str]]:
-    """The pipeline config, trial lists and ``until`` of ``footms run SUBJECT_DIR [--config] [--study]``.
-
-    With a study, its pipeline config (``config_file`` replaces it), overrides, stages and the
-    subject's trials and overrides apply; else ``config_file`` (None: the defaults).
-
-    Returns
-    -------
-    (PipelineConfig, dict or None, str or None)
-    """
-    if study_file is None:
-        return load_config(config_file), None, None
-    study = load_study(study_file)
-    if config_file is not None:  # --config replaces the study's pipeline config
-        study.config_path = Path(config_file).resolve()
-    me = next((s for s in study.subjects if s.folder.resolve() == Path(subject_dir).resolve()), None)
-    return study.pipeline_config(me), (me.trials if me is not None else None), study.data.get("until")
