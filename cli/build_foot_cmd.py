@@ -6,7 +6,7 @@ from pathlib import Path
 import click
 
 from cli.gate_options import checked
-from cli.common import run_stages
+from cli.stage_run import run_stages
 from cli.options import FOLDER, NEW_FOLDER
 
 

@@ -1,12 +1,11 @@
-"""What every click command shares: the one path from an error or a warning to the console, models
-by path or name, and running a stage the way ``footms run`` does."""
+"""What every click command shares: the one path from an error or a warning to the console, and
+models by path or name (running a stage the way ``footms run`` does: :mod:`cli.stage_run`)."""
 from __future__ import annotations
 
 import sys
 import warnings
 from contextlib import contextmanager
-from pathlib import Path
-from typing import Iterable, Iterator, Mapping, Optional, Sequence
+from typing import Iterable, Iterator, Sequence
 
 import click
 
@@ -14,10 +13,9 @@ from footms.data import resolve_model
 from footms.io.errors import FootmsInputError
 from footms.io.osim import read_osim
 from footms.model import Model
-from footms.pipeline.runner import CommandResult, StageFailed, run_command, stage_context
-from footms.subject import REQUIRE_ALL
+from footms.pipeline.stage import StageFailed
 
-__all__ = ["cli_errors", "echo_warnings", "echo_lines", "load_model", "run_stages"]
+__all__ = ["cli_errors", "echo_warnings", "echo_lines", "load_model"]
 
 
 @contextmanager
@@ -63,16 +61,3 @@ def load_model(spec: str | None, ignore_component: Sequence[str] = ()) -> Model:
     echo_warnings(caught)
     model.ignored_components = set(ignore_component)
     return model
-
-
-def run_stages(subject_dir: Path, stages: Sequence[str], out: Optional[Path] = None, *,
-               overrides: Optional[Mapping] = None, options: Optional[Mapping] = None,
-               require: tuple[str, ...] = REQUIRE_ALL) -> CommandResult:
-    """Run pipeline stages on a subject as their command (:func:`footms.pipeline.runner.run_command`),
-    print the warnings and the stages' reports."""
-    with cli_errors() as caught:
-        res = run_command(stage_context(subject_dir, stages, overrides=overrides, options=options, require=require),
-                          stages, out)
-    echo_warnings(list(caught) + res.warnings)
-    echo_lines(res.lines)
-    return res

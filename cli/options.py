@@ -7,10 +7,7 @@ from typing import Optional
 import click
 import numpy as np
 
-from footms.pipeline.executor import EXECUTORS, make_executor
-
-__all__ = ["FILE", "FOLDER", "NEW_FOLDER", "out_dir", "floats", "ignore_component_option", "executor_options",
-           "executor_from"]
+__all__ = ["FILE", "FOLDER", "NEW_FOLDER", "out_dir", "floats", "ignore_component_option"]
 
 #: click path types of the commands
 FILE = click.Path(exists=True, dir_okay=False, path_type=Path)
@@ -43,19 +40,3 @@ def ignore_component_option(f):
     return click.option("--ignore-component", "ignore_component", multiple=True, metavar="NAME",
                         help="Proceed without this model component, which footms does not interpret and "
                              "which would change the result (repeatable; the command names them).")(f)
-
-
-def executor_options(f):
-    """Add ``--executor``, ``--scheduler`` and ``--jobs`` to a command (as ``executor``, ``scheduler``, ``jobs``)."""
-    f = click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
-                     help="Local worker processes (--executor local).")(f)
-    f = click.option("--scheduler", default=None, metavar="ADDRESS",
-                     help="dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 (--executor dask).")(f)
-    return click.option("--executor", type=click.Choice(EXECUTORS), default="local", show_default=True,
-                        help="Where the jobs run: here / local processes, or a dask.distributed cluster.")(f)
-
-
-def executor_from(executor: str, scheduler, jobs: int):
-    """The executor the options name (:func:`footms.pipeline.executor.make_executor`)."""
-    return make_executor(executor, jobs=jobs, scheduler=scheduler)
-

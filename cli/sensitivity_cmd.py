@@ -6,7 +6,8 @@ from pathlib import Path
 import click
 
 from cli.common import cli_errors, echo_lines, echo_warnings
-from cli.options import FILE, FOLDER, NEW_FOLDER, executor_from, executor_options
+from cli.executor_options import executor_from, executor_options
+from cli.options import FILE, FOLDER, NEW_FOLDER
 from footms.pipeline.stages.sensitivity import sensitivity_command
 
 

@@ -6,7 +6,8 @@ from typing import Optional
 
 import click
 
-from cli.common import cli_errors, echo_lines, echo_warnings, load_model, run_stages
+from cli.common import cli_errors, echo_lines, echo_warnings, load_model
+from cli.stage_run import run_stages
 from cli.options import ignore_component_option
 from footms.engine.forward import SimulationError
 from footms.pipeline.stages.simulate import simulate_command

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import run_stages
+from cli.stage_run import run_stages
 from cli.options import FILE, FOLDER, NEW_FOLDER
 
 

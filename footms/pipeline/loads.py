@@ -10,14 +10,16 @@ foot's load on its calcn; already low-passed by pgrf); else the trial's GRF
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 from footms.analyses.trial_loads import lowpass_loads, read_trial_loads
 from footms.io.external_loads import read_external_loads
 from footms.io.storage import read_storage
 from footms.model import Model
-from footms.pipeline.context import StageContext
 from footms.subject import WalkingTrial
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["pgrf_files", "grf_inputs", "stage_loads"]
 

@@ -50,7 +50,7 @@ from footms.pipeline.provenance import environment, output_hashes, outputs_intac
 from footms.io.locking import LOCK_NAME, RunLock
 from footms.pipeline.publish import publish, publish_into, staging, sweep
 from footms.pipeline.registry import STAGES
-from footms.pipeline.stage import Stage, StageOutput
+from footms.pipeline.stage import Stage, StageFailed, StageOutput
 from footms.study.config import STAGE_ORDER, FootmsConfigError, PipelineConfig, load_config
 from footms.subject import REQUIRE_ALL, Subject, load_subject
 from footms.util.notices import WarningReport
@@ -67,26 +67,6 @@ __all__ = [
     "run_command",
     "stage_context",
 ]
-
-
-class StageFailed(RuntimeError):
-    """A stage raised; the message says which stage, why, and which inputs it read.
-
-    Attributes
-    ----------
-    stage, subject : str
-    cause : BaseException
-        What the stage raised.
-    """
-
-    def __init__(self, message: str, stage: str, subject: str, cause: BaseException):
-        super().__init__(message)
-        self.stage = stage
-        self.subject = subject
-        self.cause = cause
-
-    def __reduce__(self):  # picklable (a cluster worker sends it back)
-        return (StageFailed, (str(self), self.stage, self.subject, RuntimeError(str(self.cause))))
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""What a pipeline stage is: its registry entry (:class:`Stage`) and what it returns (:class:`StageOutput`).
+"""What a pipeline stage is: its registry entry (:class:`Stage`), what it returns (:class:`StageOutput`)
+and how its failure is raised (:class:`StageFailed`).
 
 A stage is a module of :mod:`footms.pipeline.stages` with
 
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
 
-__all__ = ["Stage", "StageOutput"]
+__all__ = ["Stage", "StageFailed", "StageOutput"]
 
 
 @dataclass
@@ -70,3 +71,23 @@ class Stage:
     def implementation(self) -> str:
         """The library function the stage runs (recorded in its provenance)."""
         return self.module.IMPLEMENTATION
+
+
+class StageFailed(RuntimeError):
+    """A stage raised; the message says which stage, why, and which inputs it read.
+
+    Attributes
+    ----------
+    stage, subject : str
+    cause : BaseException
+        What the stage raised.
+    """
+
+    def __init__(self, message: str, stage: str, subject: str, cause: BaseException):
+        super().__init__(message)
+        self.stage = stage
+        self.subject = subject
+        self.cause = cause
+
+    def __reduce__(self):  # picklable (a cluster worker sends it back)
+        return (StageFailed, (str(self), self.stage, self.subject, RuntimeError(str(self.cause))))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Mapping, Optional
+from typing import TYPE_CHECKING, Mapping, Optional
 
 import numpy as np
 
@@ -19,9 +19,11 @@ from footms.engine import KinematicModel
 from footms.io.errors import FootmsInputError
 from footms.io.setup_xml import ik_setup_from_mapping, read_ik_setup
 from footms.io.trials import load_trial
-from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
 from footms.pipeline.strides import trial_stride_curve, write_stride_mean
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "ik_trial", "ik_gate_limits", "ik_report_lines", "ik_setup_model"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import Mapping, Optional
+from typing import TYPE_CHECKING, Mapping, Optional
 
 import numpy as np
 
@@ -19,10 +19,12 @@ from footms.analyses.inverse_dynamics import inverse_dynamics
 from footms.io.errors import FootmsInputError
 from footms.io.setup_xml import IDSetup, read_id_setup
 from footms.io.trials import read_loads
-from footms.pipeline.context import StageContext
 from footms.pipeline.loads import grf_inputs, stage_loads
 from footms.pipeline.stage import StageOutput
 from footms.pipeline.strides import trial_stride_curve, walking_markers, write_stride_mean
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "id_trial", "id_command", "id_model_spec", "motion_gate_limits"]
 

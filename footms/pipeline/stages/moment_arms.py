@@ -10,7 +10,7 @@ and normalized), ``moment_arms_summary.csv`` and ``moment_arms_<joint>.png``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 from footms.analyses.structural import normalized_moment_arms, plot_normalized_moment_arms, tibia_length
 from footms.foot.segments import side_suffix
@@ -19,9 +19,11 @@ from footms.io.tables import write_table
 from footms.leg.attach import foot_muscles
 from footms.leg.muscle_points import EXTRINSIC_FOOT_MUSCLES
 from footms.model import Model
-from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
 from footms.pipeline.stages.axes import stage_model
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "stage_muscles", "subject_tibia_length"]
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 import pandas as pd
@@ -38,10 +38,12 @@ from footms.io.storage import read_storage
 from footms.io.tables import write_table
 from footms.io.trials import load_trial
 from footms.model import Model
-from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
 from footms.subject import REQUIRE_TRIALS, load_subject
 from footms.util.gait_events import CONTACT_THRESHOLD_N
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = [
     "IMPLEMENTATION",

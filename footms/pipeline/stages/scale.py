@@ -8,11 +8,13 @@ placeholders ``{S}``/``{O}``/``{s}``/``{o}`` replaced) and the static trial. Wri
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 from footms.leg.scale import read_marker_set, scale_setup_from_mapping, scale_subject, write_scale_outputs
-from footms.pipeline.context import StageContext
 from footms.pipeline.stage import StageOutput
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "scale_report_lines"]
 

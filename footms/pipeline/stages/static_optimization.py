@@ -10,16 +10,18 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Mapping, Optional, Sequence
+from typing import TYPE_CHECKING, Mapping, Optional, Sequence
 
 from footms.analyses.static_optimization import FOOT_LOCK, SOOptions, SOResult, static_optimization
 from footms.io.actuators import read_actuators, reserve_actuators
 from footms.io.errors import FootmsInputError
-from footms.pipeline.context import StageContext
 from footms.pipeline.stages.inverse_dynamics import motion_gate_limits
 from footms.pipeline.loads import grf_inputs, stage_loads
 from footms.pipeline.stage import StageOutput
 from footms.pipeline.strides import first_stride, trial_stride_curve, walking_markers, write_stride_mean
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "so_trial", "so_command"]
 
