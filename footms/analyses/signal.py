@@ -26,10 +26,10 @@ import math
 from typing import Sequence
 
 import numpy as np
-import scipy.interpolate
 import scipy.signal
 
 from footms.io.errors import FootmsSettingError
+from footms.util.bspline import interpolating_spline
 from footms.util.gates import check_cutoff
 
 __all__ = [
@@ -293,13 +293,9 @@ class NaturalSpline:
         if np.any(np.diff(x) <= 0):
             raise ValueError("spline abscissae must be strictly increasing")
         self.x0, self.x1 = float(x[0]), float(x[-1])
-        if self.degree == 1:
-            self._spl = scipy.interpolate.make_interp_spline(x, y, k=1)
-        else:
-            cond = [(k, np.zeros(y.shape[1:])) for k in range(m, 2 * m - 1)]
-            if x.shape[0] < 2:
-                raise ValueError("a spline needs at least 2 points")
-            self._spl = scipy.interpolate.make_interp_spline(x, y, k=self.degree, bc_type=(cond, cond))
+        if x.shape[0] < 2:
+            raise ValueError("a spline needs at least 2 points")
+        self._spl = interpolating_spline(x, y, m)  # = scipy's make_interp_spline with these end conditions
         # Taylor coefficients at both ends for extrapolation
         self._lo = [self._spl(self.x0, k) for k in range(m)]
         self._hi = [self._spl(self.x1, k) for k in range(m)]

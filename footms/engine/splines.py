@@ -8,7 +8,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.interpolate
+
+from footms.util.bspline import interpolating_spline
 
 __all__ = ["simm_spline_coefficients", "natural_spline_coefficients", "gcv_spline_pieces"]
 
@@ -90,11 +91,10 @@ def natural_spline_coefficients(x, y) -> tuple[np.ndarray, np.ndarray, np.ndarra
     if n < 3:
         b = np.full(n, (y[-1] - y[0]) / max(_TINY, x[-1] - x[0]) if n == 2 else 0.0)
         return b, np.zeros(n), np.zeros(n)
-    cs = scipy.interpolate.CubicSpline(x, y, bc_type="natural")
-    coef = cs.c  # (4, n-1): d, c, b, a
-    b = np.append(coef[2], cs(x[-1], 1))
-    c = np.append(coef[1], 0.0)
-    d = np.append(coef[0], 0.0)
+    cs = interpolating_spline(x, y, 2)  # the natural cubic
+    b = cs(x, 1)
+    c = np.append(cs(x[:-1], 2) / 2.0, 0.0)
+    d = np.append(cs(x[:-1], 3) / 6.0, 0.0)
     return b, c, d
 
 
@@ -129,20 +129,11 @@ def gcv_spline_pieces(x, y, half_order: int) -> tuple[np.ndarray, np.ndarray, np
     y = np.asarray(y, dtype=float)
     m = int(half_order)
     deg = 2 * m - 1
-    if deg == 1:
-        spl = scipy.interpolate.make_interp_spline(x, y, k=1)
-    else:
-        cond = [(k, 0.0) for k in range(m, 2 * m - 1)]
-        spl = scipy.interpolate.make_interp_spline(x, y, k=deg, bc_type=(cond, cond))
-    pp = scipy.interpolate.PPoly.from_spline(spl)
-    # PPoly breaks repeat the end knots; keep the pieces that start at the data knots
-    brk = pp.x
-    pieces = []
-    for k in range(x.size - 1):
-        idx = int(np.searchsorted(brk, x[k], side="right")) - 1
-        pieces.append(pp.c[::-1, idx])
-    pieces_arr = np.asarray(pieces, dtype=float).reshape(x.size - 1, deg + 1)
-    fact = np.array([math.factorial(j) for j in range(m)], dtype=float)
-    below = np.array([float(spl(x[0], j)) for j in range(m)]) / fact
-    above = np.array([float(spl(x[-1], j)) for j in range(m)]) / fact
+    spl = interpolating_spline(x, y, m)  # = scipy's make_interp_spline with these end conditions
+    # the piece on [x_k, x_k+1] from its derivatives at x_k (evaluated on that piece)
+    fact_all = np.array([math.factorial(j) for j in range(deg + 1)], dtype=float)
+    pieces_arr = np.column_stack([spl(x[:-1], j) / fact_all[j] for j in range(deg + 1)]).reshape(x.size - 1, deg + 1)
+    fact = fact_all[:m]
+    below = np.array([float(spl(x[:1], j)[0]) for j in range(m)]) / fact
+    above = np.array([float(spl(x[-1:], j)[0]) for j in range(m)]) / fact
     return x, pieces_arr, below, above
