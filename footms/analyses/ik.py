@@ -713,7 +713,7 @@ def write_marker_error_summary(path: str | os.PathLike[str], result: IKResult) -
     for k, name in enumerate(result.marker_names):
         lines.append(f"{name},{result.marker_weights[k]:.9g},{rms[k]:.9g},{mx[k]:.9g},"
                      f"{int(seen[:, k].sum())},{int((~seen[:, k]).sum())}")
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+    return atomic_write_text(path, "\n".join(lines) + "\n", durable=False)  # a result: made again
 
 
 def write_frame_errors_csv(path: str | os.PathLike[str], result: IKResult) -> Path:
@@ -727,7 +727,7 @@ def write_frame_errors_csv(path: str | os.PathLike[str], result: IKResult) -> Pa
                result.max_error_marker[i]]
         row += ["" if not np.isfinite(e) else f"{e:.9g}" for e in result.marker_errors[i]]
         lines.append(",".join(row))
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+    return atomic_write_text(path, "\n".join(lines) + "\n", durable=False)  # a result: made again
 
 
 def write_ik_outputs(out_dir: str | os.PathLike[str], result: IKResult,

@@ -376,7 +376,8 @@ class SOResult:
             "force": write_sto(out / f"{base}_force.sto", self.force_table()),
             "violation": write_sto(out / f"{base}_constraint_violation.sto", self.violation_table()),
             "report": atomic_write_text(out / f"{base}_report.txt", self.violation_report()
-                                        if root is None else relativize(self.violation_report(), out, root)),
+                                        if root is None else relativize(self.violation_report(), out, root),
+                                        durable=False),
         }
         if figure:
             sides = [side] if side else [s for s in ("r", "l") if self.lower_leg.get(s)]

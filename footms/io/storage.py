@@ -422,11 +422,16 @@ def format_storage(table: Table, name: str | None = None, path: str | os.PathLik
     return "\n".join(out) + "\n"
 
 
-def write_sto(path: str | os.PathLike[str], table: Table, name: str | None = None) -> Path:
-    """Write ``table`` as an OpenSim .sto file, atomically (see :func:`format_storage`)."""
-    return atomic_write_text(path, format_storage(table, name=name, path=path))
+def write_sto(path: str | os.PathLike[str], table: Table, name: str | None = None, *, durable: bool = False) -> Path:
+    """Write ``table`` as an OpenSim .sto file, atomically (see :func:`format_storage`).
+
+    ``durable``: fsync before the rename. Off by default: a results table can be made again (the
+    pipeline checks its outputs' hashes), and a reader still never sees a half-written file; an
+    fsync costs 0.05-0.2 s per file on a busy disk, a large part of a whole ``footms id``.
+    """
+    return atomic_write_text(path, format_storage(table, name=name, path=path), durable=durable)
 
 
-def write_mot(path: str | os.PathLike[str], table: Table, name: str | None = None) -> Path:
-    """Write ``table`` as an OpenSim .mot file, atomically (same format as .sto)."""
-    return atomic_write_text(path, format_storage(table, name=name, path=path))
+def write_mot(path: str | os.PathLike[str], table: Table, name: str | None = None, *, durable: bool = False) -> Path:
+    """Write ``table`` as an OpenSim .mot file, atomically (same format and ``durable`` as :func:`write_sto`)."""
+    return atomic_write_text(path, format_storage(table, name=name, path=path), durable=durable)
