@@ -18,7 +18,6 @@ from footms.engine.compile import cached_function, native_mode
 from footms.model import Model
 import casadi as ca
 from footms.engine import KinematicModel
-import scipy.linalg
 
 
 class IKWarning(UserWarning):
@@ -118,7 +117,6 @@ class IKSolver:
         self.max_iterations = int(max_iterations)
         self.compiled = False
 
-        self._dposv = scipy.linalg.lapack.dposv
         self._build(compile)
 
     # -- compiled function ------------------------------------------------
@@ -316,7 +314,6 @@ class IKSolver:
             After the call :meth:`last_marker_positions` gives the model
             markers at the returned q.
         """
-        dposv = self._dposv
         obs = np.asarray(obs, dtype=float).reshape(-1, 3)
         q = np.array(q0, dtype=float, copy=True)
         q[self.locked] = self.default_q[self.locked]
@@ -352,8 +349,9 @@ class IKSolver:
                     A[:, active] = 0.0
                     A[active, active] = 1.0
                     g_use = np.where(active, 0.0, g)
-            _, step, info = dposv(A, -g_use, overwrite_a=1, overwrite_b=1)
-            if info != 0:  # not positive definite: least squares
+            try:  # A = J'J + mu I is positive definite (numpy's LU: scipy.linalg costs 0.35 s to import)
+                step = np.linalg.solve(A, -g_use)
+            except np.linalg.LinAlgError:  # singular: least squares
                 step = np.linalg.lstsq(H + mu * eye, -g_use, rcond=None)[0]
             step = step.ravel()
             if bounded:
