@@ -3,14 +3,16 @@
 A command's module is imported when the command runs (``footms --help`` and
 ``footms --version`` import none of them), and the heavy third-party modules
 a command may not need (pandas, matplotlib, scipy.signal, trimesh, ...) are
-imported on first use (:mod:`footms.util.lazy`).
+imported on first use (:mod:`footms.util.lazy`). BLAS runs one thread per process
+(:mod:`footms.util.threads`, before numpy loads).
 """
 from __future__ import annotations
 
 import importlib
 
-from footms.util import lazy
+from footms.util import lazy, threads
 
+threads.limit_blas_threads()
 lazy.install()
 
 import click  # noqa: E402

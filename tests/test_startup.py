@@ -20,14 +20,18 @@ from footms.util import lazy
 
 REPO = Path(__file__).resolve().parents[1]
 HEAVY = ["pandas", "matplotlib", "matplotlib.pyplot", "scipy.signal", "scipy.interpolate", "scipy.stats",
-         "scipy.optimize", "scipy.spatial", "trimesh", "ezc3d", "h5py"]
+         "scipy.optimize", "scipy.spatial", "scipy.linalg", "trimesh", "ezc3d", "h5py"]
+#: what a command on files (footms ik/id/so) never needs: the subject pipeline and the cohort generators
+PIPELINE = ["footms.pipeline.runner", "footms.pipeline.context", "footms.pipeline.executor", "footms.study.config",
+            "footms.datasets.demo", "footms.datasets.real_feet"]
 
 
-def _loaded_after(code: str) -> list[str]:
-    """The heavy modules really imported (not stand-ins) after running ``code`` in a new interpreter."""
+def _loaded_after(code: str, modules: list[str] = HEAVY, env: dict | None = None) -> list[str]:
+    """Which of ``modules`` are really imported (not stand-ins) after running ``code`` in a new interpreter."""
     probe = (f"{code}\nimport json, sys\nfrom footms.util.lazy import is_loaded\n"
-             f"print(json.dumps([m for m in {HEAVY!r} if is_loaded(m)]))")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+             f"print(json.dumps([m for m in {modules!r} if is_loaded(m)]))")
+    env = dict(os.environ if env is None else env,
+               PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -46,6 +50,48 @@ def test_command_modules_import_no_plotting_tables_or_signal_processing(command)
     """``footms id/ik/so`` load matplotlib, pandas, scipy.signal, trimesh only when they use them."""
     module = COMMAND_TABLE[command][0]
     assert _loaded_after(f"import cli.main, {module}") == []
+
+
+@pytest.mark.parametrize("command", ["id", "ik", "so"])
+def test_file_commands_import_no_pipeline_runner_or_cohort_generator(command):
+    """``footms id/ik/so MODEL MOTION`` do not import the subject pipeline (runner, stage context, study
+    configs, executors) nor the demo cohort and the foot builder behind it."""
+    assert _loaded_after(f"import cli.main, {COMMAND_TABLE[command][0]}", PIPELINE) == []
+
+
+def test_splines_of_id_and_so_do_not_load_scipy_interpolate():
+    """The natural splines (coordinates, external loads, model GCVSplines) are footms' own numpy code."""
+    code = r"""
+import numpy as np
+from footms.util import lazy
+lazy.install()
+from footms.analyses.signal import NaturalSpline
+from footms.engine.splines import gcv_spline_pieces, natural_spline_coefficients
+x = np.linspace(0.0, 1.0, 30)
+NaturalSpline(x, np.sin(x), 5)(x, 2); NaturalSpline(x, np.cos(x), 3)(x, 1)
+gcv_spline_pieces(x, np.sin(x), 3); natural_spline_coefficients(x, np.sin(x))
+"""
+    assert _loaded_after(code, ["scipy.interpolate", "scipy.linalg"]) == []
+
+
+@pytest.mark.parametrize("preset, expected", [({}, "1"), ({"OPENBLAS_NUM_THREADS": "3"}, "3"),
+                                              ({"FOOTMS_BLAS_THREADS": "2"}, "2"),
+                                              ({"FOOTMS_BLAS_THREADS": "0"}, None)])
+def test_the_command_line_limits_blas_threads_unless_told(preset, expected):
+    """``cli.main`` sets OPENBLAS_NUM_THREADS (and OMP/MKL/BLIS) before numpy loads; a value the user
+    set is kept; FOOTMS_BLAS_THREADS chooses the count (0: leave the variables alone)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                                             "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+                                                             "FOOTMS_BLAS_THREADS")}
+    env.update(preset)
+    code = ("import os, cli.main, numpy\n"
+            "print(os.environ.get('OPENBLAS_NUM_THREADS'), os.environ.get('OMP_NUM_THREADS'))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                       env=dict(env, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])))
+    assert r.returncode == 0, r.stderr
+    openblas, omp = r.stdout.split()
+    assert openblas == str(expected)
+    assert omp == ("None" if expected is None else "1" if "OPENBLAS_NUM_THREADS" in preset else str(expected))
 
 
 def test_help_lines_are_the_commands_own():
