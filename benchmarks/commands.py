@@ -23,6 +23,11 @@ and of the CPU times (user + system of the process and its children) are
 printed with the ratios OpenSim / footms (above 1: footms is faster).
 Also the start-up of ``footms --version`` and ``footms --help``.
 
+Both sides run as on a user's installation: ``PYTHONDONTWRITEBYTECODE`` (set in some CI and
+sandbox shells) is removed from the processes' environment, so Python's bytecode caches are
+written once (by untimed warm-up runs) and used; with it set, every footms process compiled its
+~400 source modules again (about 0.9 s of each command).
+
 Run::
 
     .venv/bin/python benchmarks/commands.py [--repeat 5] [--only ik,id,so]
@@ -103,17 +108,20 @@ def bench(cases: list[str], repeat: int = 5) -> dict:
         tmp = Path(tmp)
         base = dict(os.environ)
         base.pop("FOOTMS_NATIVE", None)  # the user's default: auto
+        base.pop("PYTHONDONTWRITEBYTECODE", None)  # a user's installation keeps bytecode caches
         startup = {}
         for what in ("--version", "--help"):
             env = dict(base, FOOTMS_CACHE_DIR=str(tmp / "startup"))
+            _timed([FOOTMS, what], tmp, env)  # bytecode caches written
             startup[what] = [_timed([FOOTMS, what], tmp, env) for _ in range(repeat)]
         for name in cases:
             footms_argv, opensim_argv = CASES[name]
             warm_cache = tmp / f"{name}-warm-cache"
             work = _inputs(tmp / f"{name}-work")
             env_warm = dict(base, FOOTMS_CACHE_DIR=str(warm_cache))
-            # fill the warm cache: functions and native code (compiled now)
+            # fill the warm cache: functions and native code (compiled now); both sides' bytecode caches
             _timed(footms_argv, work, dict(env_warm, FOOTMS_NATIVE="sync"))
+            _timed(opensim_argv, work, base)
             rows = {"cold": [], "warm": [], "opensim": []}
             for i in range(repeat):
                 cold_cache = tmp / f"{name}-cold-cache-{i}"
