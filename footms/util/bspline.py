@@ -192,6 +192,38 @@ class InterpolatingSpline:
         return out.reshape(x.shape + self.c.shape[1:])
 
 
+def _linear_recurrence(a: np.ndarray, b: np.ndarray, block: int = 32) -> np.ndarray:
+    """``y[0] = b[0]``, ``y[i] = a[i] y[i-1] + b[i]`` for (n,) ``a`` and (n, C) ``b``, in numpy.
+
+    Within blocks of ``block`` rows the solution from a zero start is ``P[i] cumsum(b[j] / P[j])``
+    (``P`` the running product of ``a`` in the block); the blocks' ends are then chained in a short
+    loop and each block adds ``P[i]`` times the value carried in. Products too small to divide by
+    (|a| tiny, e.g. nearly repeated abscissae) take the plain row-by-row loop instead.
+    """
+    n, C = b.shape
+    nb = -(-n // block)
+    pad = nb * block - n
+    aa = np.concatenate([a, np.ones(pad)]).reshape(nb, block).copy()
+    aa[:, 0] = 1.0  # the carried-in value enters through P[i] below
+    bb = np.concatenate([b, np.zeros((pad, C))]).reshape(nb, block, C)
+    P = np.cumprod(aa, axis=1)
+    if not np.all(np.isfinite(P)) or np.min(np.abs(P)) < 1e-200:
+        y = np.empty_like(b)
+        y[0] = b[0]
+        for i in range(1, n):
+            y[i] = a[i] * y[i - 1] + b[i]
+        return y
+    local = P[:, :, None] * np.cumsum(bb / P[:, :, None], axis=1)
+    first = np.concatenate([a, np.ones(pad)]).reshape(nb, block)[:, 0]  # a at each block's first row
+    carry = np.zeros((nb, C))  # y just before each block
+    y_prev = np.zeros(C)
+    for k in range(nb):
+        carry[k] = y_prev
+        y_prev = local[k, -1] + P[k, -1] * first[k] * y_prev
+    y = local + (P * first[:, None])[:, :, None] * carry[:, None, :]
+    return y.reshape(nb * block, C)[:n]
+
+
 class NaturalCubic:
     """The natural cubic spline through ``(x, y)`` (zero second derivative at both ends).
 
@@ -224,26 +256,22 @@ class NaturalCubic:
         if N > 2:
             rhs = 6.0 * (slope[1:] - slope[:-1])  # (N-2, C)
             diag = 2.0 * (h[:-1] + h[1:])
-            lower = h[:-1].tolist()
-            upper = h[1:].tolist()
-            d = diag.tolist()
             n = N - 2
-            cp = [0.0] * n
-            inv = [0.0] * n
+            # Thomas' algorithm as two first-order linear recurrences (forward elimination, back
+            # substitution), each solved block-wise in numpy (:func:`_linear_recurrence`)
+            lower = np.concatenate([[0.0], h[1:-1]])  # sub-diagonal of rows 1 .. n-1
+            upper = h[1:-1]
+            cp = np.zeros(n)
+            inv = np.zeros(n)
+            dl, ll, ul = diag.tolist(), lower.tolist(), upper.tolist()
+            c_prev = 0.0
             for i in range(n):  # the factorization depends on x only: plain floats
-                den = d[i] - (lower[i] * cp[i - 1] if i else 0.0)
-                inv[i] = 1.0 / den
-                cp[i] = upper[i] * inv[i]
-            Mi = np.empty_like(rhs)
-            for col in range(rhs.shape[1]):  # both sweeps in plain floats, column by column
-                r = rhs[:, col].tolist()
-                dp = [0.0] * n
-                dp[0] = r[0] * inv[0]
-                for i in range(1, n):
-                    dp[i] = (r[i] - lower[i] * dp[i - 1]) * inv[i]
-                for i in range(n - 2, -1, -1):
-                    dp[i] -= cp[i] * dp[i + 1]
-                Mi[:, col] = dp
+                v = 1.0 / (dl[i] - ll[i] * c_prev)
+                inv[i] = v
+                c_prev = ul[i] * v if i < n - 1 else 0.0
+                cp[i] = c_prev
+            dp = _linear_recurrence(-lower * inv, rhs * inv[:, None])
+            Mi = _linear_recurrence(-cp[::-1], dp[::-1])[::-1]
             M[1:-1] = Mi
         self.x = x
         self._trail = trail
