@@ -194,6 +194,8 @@ def test_native_code_compiled_once_and_reused(model_path, tmp_path):
     assert len(libs) == first["stats"]["compiled"]
     second = _run(model_path, cache, native="sync")
     assert second["stats"]["compiled"] == 0 and second["stats"]["native_loaded"] == len(libs)
+    # an entry with native code is loaded from its library alone, not deserialized first
+    assert second["stats"]["deserialized"] == second["stats"]["loaded"] - len(libs)
     for k in ("L", "MA", "tau"):  # the same graph evaluated in C
         np.testing.assert_allclose(first[k], vm[k], rtol=1e-12, atol=1e-12, err_msg=k)
     _same(first, second)

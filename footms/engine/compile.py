@@ -61,9 +61,11 @@ __all__ = ["CompileNotice", "STATS", "cache_dir", "cache_info", "cached_function
 #: CasADi's long straight-line code).
 FLAGS = ("-O1",)
 #: Counters of this process (tests and benchmarks read them): functions built from their
-#: expressions, loaded from the cache, compiled to native code, loaded as native code,
+#: expressions, loaded from the cache (of them, deserialized: those without native code), compiled
+#: to native code, loaded as native code,
 #: damaged entries found; background compiles started.
-STATS = {"built": 0, "loaded": 0, "compiled": 0, "native_loaded": 0, "corrupt": 0, "background": 0}
+STATS = {"built": 0, "loaded": 0, "deserialized": 0, "compiled": 0, "native_loaded": 0, "corrupt": 0,
+         "background": 0}
 _MAGIC = b"footms-cache-1\n"
 _LOCK_STALE_S = 900.0
 _notices: set[str] = set()
@@ -266,10 +268,16 @@ def cached_function(build: Callable[[], ca.Function], key: Sequence, *, native: 
     path = cache_dir() / "functions" / f"{digest}.casadi"
     f = None
     payload = _read_entry(path)
+    if payload is not None and native:
+        fn = _cached_native(payload, mode)
+        if fn is not None:  # native code for this entry: no need to deserialize it (0.05-0.2 s)
+            STATS["loaded"] += 1
+            return fn
     if payload is not None:
         try:
             f = ca.Function.deserialize(payload.decode("latin-1"))
             STATS["loaded"] += 1
+            STATS["deserialized"] += 1
         except RuntimeError:
             _discard(path)
             f = None
@@ -290,6 +298,24 @@ def cached_function(build: Callable[[], ca.Function], key: Sequence, *, native: 
 
 
 # ---------------------------------------------------------------- native code
+def _cached_native(payload: bytes, mode: Optional[str]) -> Optional[ca.Function]:
+    """The native library compiled earlier for this serialized function (None: none yet, or ``off``).
+
+    Found by its key alone (the library is named ``<function name>_<key>.so``), so the function
+    need not be deserialized to learn its name.
+    """
+    if (native_mode() if mode is None else mode) == "off":
+        return None
+    cc = _compiler()
+    if cc is None:
+        return None
+    key = _native_key(payload, cc, tuple(FLAGS))
+    found = sorted((cache_dir() / "native").glob(f"*_{key}.so"))
+    if len(found) != 1:
+        return None
+    return _load_native(found[0].name[: -len(f"_{key}.so")], found[0])
+
+
 def native_function(f: ca.Function, mode: Optional[str] = None, flags: Sequence[str] = FLAGS,
                     payload: Optional[bytes] = None, jacobian: bool = False,
                     options: Optional[dict] = None) -> Optional[ca.Function]:

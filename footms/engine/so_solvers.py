@@ -18,7 +18,6 @@ from typing import Any, Optional
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from footms.util.settings import check_setting
 
@@ -51,14 +50,7 @@ def _solve_ipopt_batched(B, tau, lb, ub, opts: SOOptions, x0=None):
     N, nc, n = B.shape
     m = _slack_sizes(n, nc)
     mask = np.any(B != 0.0, axis=0)
-    blocks = []
-    for k in range(N):
-        Bk = sp.csr_matrix(np.where(mask, B[k], 0.0))
-        blocks.append(sp.hstack([Bk, sp.eye(nc), -sp.eye(nc)]))
-    A = sp.block_diag(blocks, format="csc")
-    A.sort_indices()
-    Asp = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
-    Adm = ca.DM(Asp, A.data)
+    Adm = _qp_matrices(B, mask, nc, n)
     z = ca.MX.sym("z", N * m)
     Z = ca.reshape(z, m, N)
     X = Z[:n, :]
@@ -156,17 +148,31 @@ def _conic_opts(plugin: str, opts: SOOptions) -> dict:
     return {"error_on_fail": False}
 
 
-def _qp_matrices(B_frames, mask, nc, n):
-    blocks = [sp.hstack([sp.csr_matrix(np.where(mask, Bk, 0.0)), sp.eye(nc), -sp.eye(nc)])
-              for Bk in B_frames]
-    return sp.block_diag(blocks, format="csc")
+def _qp_matrices(B, mask, nc: int, n: int) -> ca.DM:
+    """The batched equality matrix: block k is ``[B_k (masked columns) | I | -I]`` ((N nc) x (N m), CSC).
+
+    Built in numpy (scipy.sparse costs 0.2 s to import and 0.1 s to assemble 95 blocks); exact zeros
+    of a block are left out, as a sparse matrix of that block would.
+    """
+    N = B.shape[0]
+    m = _slack_sizes(n, nc)
+    Bm = np.where(mask, B, 0.0)
+    k, j, r = np.nonzero(Bm.transpose(0, 2, 1))  # column-major within each block
+    K = np.repeat(np.arange(N), nc)
+    eye = np.tile(np.arange(nc), N)
+    cols = np.concatenate([k * m + j, K * m + n + eye, K * m + n + nc + eye])
+    rows = np.concatenate([k * nc + r, K * nc + eye, K * nc + eye])
+    vals = np.concatenate([Bm[k, r, j], np.ones(N * nc), -np.ones(N * nc)])
+    order = np.lexsort((rows, cols))
+    colind = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=N * m))])
+    return ca.DM(ca.Sparsity(N * nc, N * m, colind.tolist(), rows[order].tolist()), vals[order])
 
 
-def _to_dm(A):
-    A = A.tocsc()
-    A.sort_indices()
-    sp_ = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
-    return ca.DM(sp_, A.data)
+def _diagonal_dm(diag: np.ndarray) -> ca.DM:
+    """A square CSC matrix with ``diag`` on its diagonal, its zeros left out (CasADi DM)."""
+    nz = np.flatnonzero(diag)
+    colind = np.searchsorted(nz, np.arange(diag.size + 1))
+    return ca.DM(ca.Sparsity(diag.size, diag.size, colind.tolist(), nz.tolist()), diag[nz])
 
 
 def _solve_conic(B, tau, lb, ub, opts: SOOptions, plugin: str, batch: bool, progress=None):
@@ -177,13 +183,12 @@ def _solve_conic(B, tau, lb, ub, opts: SOOptions, plugin: str, batch: bool, prog
     m = _slack_sizes(n, nc)
     mask = np.any(B != 0.0, axis=0)
     gk = np.concatenate([np.zeros(n), np.full(2 * nc, opts.slack_weight)])
-    hk = sp.diags(np.concatenate([np.full(n, 2.0), np.zeros(2 * nc)]))
+    hk = np.concatenate([np.full(n, 2.0), np.zeros(2 * nc)])  # the Hessian's diagonal per frame
     lbz = np.concatenate([lb, np.zeros(2 * nc)])
     ubz = np.concatenate([ub, np.full(2 * nc, np.inf)])
     if batch:
-        A = _qp_matrices(list(B), mask, nc, n)
-        H = sp.block_diag([hk] * N, format="csc")
-        Hd, Ad = _to_dm(H), _to_dm(A)
+        Ad = _qp_matrices(B, mask, nc, n)
+        Hd = _diagonal_dm(np.tile(hk, N))
         solver = ca.conic("so_qp", plugin, {"h": Hd.sparsity(), "a": Ad.sparsity()}, _conic_opts(plugin, opts))
         sol = solver(h=Hd, a=Ad, g=np.tile(gk, N), lbx=np.tile(lbz, N), ubx=np.tile(ubz, N),
                      lba=tau.reshape(-1), uba=tau.reshape(-1))
@@ -194,7 +199,7 @@ def _solve_conic(B, tau, lb, ub, opts: SOOptions, plugin: str, batch: bool, prog
         if progress is not None:
             progress("solve", N, N)
         return Z[:, :n], {"status": str(st.get("return_status", "")), "iterations": st.get("iter_count")}
-    Hd = _to_dm(hk.tocsc())
+    Hd = _diagonal_dm(hk)
     Asp = ca.Sparsity.dense(nc, m)
     solver = ca.conic("so_qp", plugin, {"h": Hd.sparsity(), "a": Asp}, _conic_opts(plugin, opts))
     X = np.zeros((N, n))
