@@ -38,6 +38,7 @@ bench: install
 	$(PY) benchmarks/simulate.py
 	$(PY) benchmarks/gm26_ik.py
 	$(PY) benchmarks/commands.py
+	$(PY) benchmarks/demo_study.py
 
 # Every subject of $(STUDY) through file targets (one stamp per subject, in the generated
 # derivatives/footms/<study>/subjects.mk): `make cohort STUDY=configs/study.yaml -j4` runs the

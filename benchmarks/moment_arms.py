@@ -4,8 +4,10 @@ Moment arms of the 12 extrinsic foot muscles of Gait2392's right leg about
 ankle_angle_r and subtalar_angle_r at N random poses (uniform within each
 coordinate's range, fixed seed).
 
-* footms: build the KinematicModel and compile once (timed separately), then
-  evaluate all poses batched.
+* footms: build the KinematicModel and compile once (timed separately: the
+  first time, with an empty function cache, and again as a later process
+  does, loading the function from the cache, native code included once the
+  background compile is done), then evaluate all poses batched.
 * OpenSim: in a separate process (casadi and opensim cannot share one),
   timing only the loop setValue / realizePosition / computeMomentArm.
 
@@ -63,6 +65,17 @@ def main(argv=None) -> int:
     f = km.moment_arm_function(COORDINATES, MUSCLES)  # q -> (lengths, moment arms (12 x 2))
     km.evaluate_many(f, Q[:2])  # first evaluation, in case anything is lazy
     t_build = time.perf_counter() - t0
+    from footms.engine import compile as fcompile
+
+    built_now = fcompile.STATS["built"] > 0
+    deadline = time.monotonic() + 600  # the background compile a first build starts (untimed)
+    while list((fcompile.cache_dir() / "native").glob("*.lock")) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    t0 = time.perf_counter()
+    f_cached = KinematicModel(model).moment_arm_function(COORDINATES, MUSCLES)
+    km.evaluate_many(f_cached, Q[:2])
+    t_load = time.perf_counter() - t0
+    native = f_cached.class_name() == "External"
 
     best = np.inf
     for _ in range(max(1, args.repeat)):
@@ -71,7 +84,8 @@ def main(argv=None) -> int:
         best = min(best, time.perf_counter() - t0)
     t_fm = best
     R_fm = np.asarray(R_fm).reshape(args.poses, len(MUSCLES), len(COORDINATES))
-    print(f"footms : build + compile {t_build:8.3f} s (once)")
+    print(f"footms : build + compile {t_build:8.3f} s (once; {'built' if built_now else 'from the cache'}), "
+          f"from the cache {t_load:8.3f} s ({'native code' if native else 'virtual machine'})")
     print(f"footms : {args.poses} poses x {len(MUSCLES)} muscles x {len(COORDINATES)} coordinates "
           f"{t_fm:8.4f} s (batched, best of {args.repeat})")
 
@@ -95,7 +109,8 @@ def main(argv=None) -> int:
     print(f"OpenSim: same loop {t_os:8.4f} s (setValue/realizePosition/computeMomentArm only; "
           f"process incl. model load {t_proc:.2f} s)")
     print(f"ratio  : OpenSim / footms = {t_os / t_fm:.1f}x  "
-          f"(incl. footms build+compile: {t_os / (t_fm + t_build):.2f}x)")
+          f"(incl. footms build+compile: {t_os / (t_fm + t_build):.2f}x; incl. loading it from the cache: "
+          f"{t_os / (t_fm + t_load):.1f}x)")
     print(f"check  : max |footms - OpenSim| moment arm {err:.2e} m")
     return 0
 

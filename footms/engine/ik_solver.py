@@ -26,6 +26,22 @@ class IKWarning(UserWarning):
 
 __all__ = ["IKSolver", "IKWarning"]
 
+#: numpy's LAPACK solve without np.linalg.solve's wrapper (8 us instead of 18 us per Gauss-Newton
+#: step of a 23-coordinate model; scipy.linalg's dposv costs 0.35 s to import); np.linalg.solve
+#: where numpy lacks it
+_GUFUNC_SOLVE = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None)
+
+
+def _solve_square(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x (n,) with ``A x = b`` for a square (n, n) ``A``; NaN entries when ``A`` is singular."""
+    if _GUFUNC_SOLVE is None:
+        try:
+            return np.linalg.solve(A, b)
+        except np.linalg.LinAlgError:
+            return np.full(b.shape, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return _GUFUNC_SOLVE(A, b)
+
 
 class IKSolver:
     """Per-frame weighted least squares on the compiled CasADi model.
@@ -349,9 +365,8 @@ class IKSolver:
                     A[:, active] = 0.0
                     A[active, active] = 1.0
                     g_use = np.where(active, 0.0, g)
-            try:  # A = J'J + mu I is positive definite (numpy's LU: scipy.linalg costs 0.35 s to import)
-                step = np.linalg.solve(A, -g_use)
-            except np.linalg.LinAlgError:  # singular: least squares
+            step = _solve_square(A, -g_use)  # A = J'J + mu I: positive definite
+            if not np.all(np.isfinite(step)):  # singular after all: least squares
                 step = np.linalg.lstsq(H + mu * eye, -g_use, rcond=None)[0]
             step = step.ravel()
             if bounded:
