@@ -6,7 +6,9 @@ trial and 3 walking trials with force plates and plantar pressure) in a temporar
 
 * **cold**: an empty function cache (every CasADi function built; native code compiled in the
   background for later runs, waited for untimed before the next run);
-* **warm**: ``--force`` (every stage computed again) with the filled cache.
+* **warm**: ``--force`` (every stage computed again) with the filled cache;
+* **warm, no figures**: the same with every stage's ``png: false`` (build_foot, axes, moment_arms,
+  pgrf, so) in the study's overrides: what the figures cost.
 
 Printed: the study's wall and CPU time (user + system of it and its workers), the time per subject
 (wall / subjects: what a cohort costs on this machine with J workers), the sum of each subject's
@@ -34,8 +36,12 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+import yaml
+
 BIN = Path(sys.executable).parent
 FOOTMS = str(BIN / "footms") if (BIN / "footms").exists() else "footms"
+#: the config sections with a ``png`` switch (their figures)
+FIGURE_SECTIONS = ("build_foot", "axes", "moment_arms", "pgrf", "so")
 STAGE_LINE = re.compile(r"^\s+(\S+)\s+ran\s+([0-9.]+) s\b")
 SUBJECT_LINE = re.compile(r"^(sub-\S+): ")
 
@@ -103,6 +109,15 @@ def bench(controls: int, varus: int, jobs: int) -> None:
         _wait_for_background(tmp / "cache")
         w, c, out = _run(study + ["--force"], env)
         _report("warm cache", w, c, n, jobs, stage_times(out))
+        path = cohort / "study.yaml"
+        data = yaml.safe_load(path.read_text())
+        over = data.setdefault("overrides", {}) or {}
+        for sec in FIGURE_SECTIONS:
+            over.setdefault(sec, {})["png"] = False
+        data["overrides"] = over
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        w, c, out = _run(study + ["--force"], env)
+        _report("warm cache, no figures", w, c, n, jobs, stage_times(out))
     print(f"(machine load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
 
 
