@@ -27,8 +27,8 @@ from footms.leg.attach import (AttachResult, attach_foot, default_mesh_folders, 
 from footms.leg.gm26_attach import Gm26AttachResult, attach_gm26, write_gm26_attach_outputs
 from footms.leg.muscle_points import TEMPLATE_FILE
 from footms.pipeline.context import StageContext
-from footms.pipeline.stages.build_foot import foot_model, gm26_foot
-from footms.pipeline.stage import StageOutput
+from footms.pipeline.stages.build_foot import gm26_foot
+from footms.pipeline.stage import StageOutput, foot_model
 from footms.subject import Subject, load_subject
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "attach_subject", "attach_subject_gm26"]

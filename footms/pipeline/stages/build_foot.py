@@ -25,7 +25,7 @@ from footms.foot.gm26.export import write_gm26_outputs
 from footms.foot.gm26.markers import afm_points, protocol_markers
 from footms.foot.report import write_foot_outputs
 from footms.pipeline.context import StageContext
-from footms.pipeline.stage import StageOutput
+from footms.pipeline.stage import StageOutput, foot_model
 from footms.subject import load_subject
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_FIVE_SEGMENT_ONLY", "gm26_foot"]
@@ -48,16 +48,6 @@ def inputs(ctx: StageContext) -> list[Path]:
 def applicable(ctx: StageContext) -> Optional[str]:
     """Always applies (subject.yaml requires meshes and landmarks)."""
     return None
-
-
-def foot_model(ctx: StageContext) -> str:
-    """``five_segment`` or ``gm26``: the command line's ``--model``, else subject.yaml ``foot.model``, else
-    the ``build_foot.model`` option."""
-    if ctx.option("foot_model") is not None:
-        return str(ctx.option("foot_model"))
-    if "model" in ctx.subject.foot_settings:
-        return ctx.subject.foot_model
-    return str(ctx.section("build_foot")["model"])
 
 
 def gm26_foot(ctx: StageContext):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Mapping, Optional
+from typing import TYPE_CHECKING, Mapping, Optional
 
 import numpy as np
 import pandas as pd
@@ -26,16 +26,16 @@ from footms.util.gait_events import zeni_events
 from footms.analyses.ik import run_ik, write_ik_outputs
 from footms.analyses.rom import GM26_ROM_FILE, stance_curve, stance_grid, subject_mean
 from footms.engine import KinematicModel
-from footms.foot.gm26.bones import BONES as GM26_BONES
 from footms.io.errors import FootmsInputError
 from footms.io.rhythm_constraints import read_constraints
 from footms.io.setup_xml import IKCoordinateTask, IKSetup, ik_setup_from_mapping, read_ik_setup
 from footms.io.tables import write_table
 from footms.io.trials import load_trial
-from footms.pipeline.context import StageContext
-from footms.pipeline.stage import StageOutput
-from footms.pipeline.stages.build_foot import foot_model
+from footms.pipeline.stage import StageOutput, foot_model
 from footms.pipeline.strides import trial_stride_curve, write_stride_mean
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "ik_trial", "ik_gate_limits", "ik_report_lines", "ik_setup_model",
            "gm26_constraints_file", "gm26_prior", "GM26_PRIOR_WEIGHT"]
@@ -75,8 +75,8 @@ def gm26_prior(model, setup, constraints, side: str, weight: float = None):
     out = copy.deepcopy(setup) if setup is not None else IKSetup(name="ik")
     have = {t.name for t in out.coordinate_tasks}
     driven = {h.dependent_coordinate for h in constraints.heights if h.hard}
-    foot = [n for n in model.independent_coordinate_names if n.endswith(sfx)
-            and model.joint_of_coordinate(n).child_body[: -len(sfx)] in GM26_BONES]
+    below = _foot_coordinates(model, sfx)
+    foot = [n for n in model.independent_coordinate_names if n in below]
     held = [n for n in foot if n not in driven and n not in have
             and n not in (f"ankle_angle{sfx}", f"subtalar_angle{sfx}")]
     w = GM26_PRIOR_WEIGHT if weight is None else float(weight)
@@ -84,6 +84,18 @@ def gm26_prior(model, setup, constraints, side: str, weight: float = None):
         return out, []
     out.tasks = list(out.tasks) + [IKCoordinateTask(n, True, w, "manual_value", 0.0) for n in held]
     return out, held
+
+
+def _foot_coordinates(model, sfx: str) -> set:
+    """The coordinates of the joints from the tibia down: the talocrural joint and every joint below
+    ``talus<sfx>`` (the 26 bones of a gm26 foot)."""
+    bodies = {"talus" + sfx}
+    out = set()
+    for j in model.ordered_joints():
+        if j.child_body == "talus" + sfx or j.parent_body in bodies:
+            bodies.add(j.child_body)
+            out.update(c.name for c in j.coordinates)
+    return out
 
 
 def gm26_constraints_file(ctx: StageContext) -> Path:
@@ -212,8 +224,8 @@ def _write_gm26_rom(ctx: StageContext, model, out: Path, stance: list) -> list[s
         return ["  no stance curve for the gm26 RoM (no heel strike and toe off in the trials)"]
     names = model.coordinate_names
     sfx = "_r" if ctx.subject.side == "right" else "_l"
-    foot = [i for i, n in enumerate(names) if n.endswith(sfx) and model.joint_of_coordinate(n).child_body[:-2]
-            in GM26_BONES]
+    below = _foot_coordinates(model, sfx)
+    foot = [i for i, n in enumerate(names) if n in below]
     mean = subject_mean([c[:, foot] for c in stance])
     table = pd.DataFrame(np.degrees(mean), columns=[f"{names[i]}_deg" for i in foot])
     table.insert(0, "stance_pct", stance_grid())

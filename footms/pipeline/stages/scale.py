@@ -8,15 +8,16 @@ placeholders ``{S}``/``{O}``/``{s}``/``{o}`` replaced) and the static trial. Wri
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 from footms.foot.gm26.markers import five_segment_markers_to_bones
 from footms.foot.segments import side_suffix
 from footms.io.yaml_io import read_yaml
 from footms.leg.scale import read_marker_set, scale_setup_from_mapping, scale_subject, write_scale_outputs
-from footms.pipeline.context import StageContext
-from footms.pipeline.stages.build_foot import foot_model
-from footms.pipeline.stage import StageOutput
+from footms.pipeline.stage import StageOutput, foot_model
+
+if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
+    from footms.pipeline.context import StageContext
 
 __all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "scale_report_lines"]
 
