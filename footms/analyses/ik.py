@@ -61,7 +61,7 @@ from footms.io.trc import MarkerTrial
 from footms.model import Model
 from footms.util.gait_events import runs
 from footms.engine.compile import compile_function
-from footms.engine.constrained_ik import ConstrainedIKSolver
+from footms.engine.constrained_ik import ConstrainedIKSolver, ConstraintSolveError
 from footms.engine.ik_solver import IKSolver, IKWarning
 from footms.util import gates
 from footms.io.atomic import atomic_write_text
@@ -152,6 +152,11 @@ class IKResult:
         Wall time of the solve (excluding model compilation), s.
     name : str
         Trial/tool name used for output file names.
+    contact_frames : dict of str to int
+        With bone contacts (``constraints``): contact pair -> frames in which its non-penetration
+        penalty was active (pairs never active are absent).
+    frames_with_contact : int
+        Frames in which any contact penalty was active.
     """
 
     time: np.ndarray
@@ -173,6 +178,8 @@ class IKResult:
     gaps: list[GapReport] = field(default_factory=list)
     seconds: float = 0.0
     name: str = "ik"
+    contact_frames: dict = field(default_factory=dict)
+    frames_with_contact: int = 0
 
     def __post_init__(self) -> None:
         if self.units is None:
@@ -588,6 +595,7 @@ def run_ik(
                           kinematic_model=kinematic_model, step_tolerance=step_tolerance,
                           compile=compile)
     contact_frames: dict[str, int] = {}
+    any_contact = 0
     names = model.coordinate_names
     # gate marker_units before solving: mm data labelled m would be "fitted" for nothing
     default_x = np.asarray(solver.marker_positions(model.default_q())).reshape(-1, 3)
@@ -611,11 +619,21 @@ def run_ik(
             start = 2.0 * Q[i - 1] - Q[i - 2]
         else:
             start = q
-        q, its[i], conv[i] = solver.solve(obs, start, q_ref_all[i], damping=1e-3 if i == 0 else 1e-8)
+        try:
+            q, its[i], conv[i] = solver.solve(obs, start, q_ref_all[i], damping=1e-3 if i == 0 else 1e-8)
+        except ConstraintSolveError as exc:  # the gm26 arch rhythms from an extrapolated start
+            if i == 0:
+                raise _rhythm_error(src, t_sel[i], exc) from None
+            try:
+                q, its[i], conv[i] = solver.solve(obs, Q[i - 1], q_ref_all[i], damping=1e-8)
+            except ConstraintSolveError as exc2:
+                raise _rhythm_error(src, t_sel[i], exc2) from None
         Q[i] = q
         errs[i] = np.sqrt(np.sum((solver.last_marker_positions() - obs) ** 2, axis=1))
-        for pair in getattr(getattr(solver, "last", None), "active_contacts", ()):
+        active = getattr(getattr(solver, "last", None), "active_contacts", ())
+        for pair in active:
             contact_frames[pair] = contact_frames.get(pair, 0) + 1
+        any_contact += bool(active)
         if progress is not None and ((i + 1) % every == 0 or i + 1 == n):
             progress(i + 1, n)
     seconds = _time.perf_counter() - t_start
@@ -661,7 +679,19 @@ def run_ik(
         gaps=gap_report,
         seconds=seconds,
         name=(setup.name if setup is not None else None) or (Path(str(src)).stem if trial.source else "ik"),
+        contact_frames=dict(contact_frames),
+        frames_with_contact=int(any_contact),
     )
+
+
+def _rhythm_error(src, t: float, exc: Exception) -> FootmsInputError:
+    """The clear stop when no pose obeys the arch-height rhythms at a frame (markers leave coordinates free)."""
+    return FootmsInputError(
+        f"{src}: at t = {t:g} s {exc}. The markers leave foot coordinates undetermined (bones without a marker), "
+        "and they drift to where the arch rhythms have no solution. Fix: hold the foot coordinates the markers do "
+        "not determine with IK coordinate tasks (weight ~1e-4 per rad^2, value 0, e.g. in the IK setup's "
+        "IKCoordinateTasks); `footms run` does this for gm26 subjects (ik.gm26_prior_weight), or use more foot "
+        "markers (a multi-segment protocol: build-foot --markers afm|rice|ofm)")
 
 
 def _constrained_solver(model: Model, used, w_used, tasks, constraints: "ModelConstraints", kinematic_model):
@@ -713,7 +743,7 @@ def write_marker_error_summary(path: str | os.PathLike[str], result: IKResult) -
     for k, name in enumerate(result.marker_names):
         lines.append(f"{name},{result.marker_weights[k]:.9g},{rms[k]:.9g},{mx[k]:.9g},"
                      f"{int(seen[:, k].sum())},{int((~seen[:, k]).sum())}")
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+    return atomic_write_text(path, "\n".join(lines) + "\n", durable=False)  # a result: made again
 
 
 def write_frame_errors_csv(path: str | os.PathLike[str], result: IKResult) -> Path:
@@ -727,7 +757,7 @@ def write_frame_errors_csv(path: str | os.PathLike[str], result: IKResult) -> Pa
                result.max_error_marker[i]]
         row += ["" if not np.isfinite(e) else f"{e:.9g}" for e in result.marker_errors[i]]
         lines.append(",".join(row))
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+    return atomic_write_text(path, "\n".join(lines) + "\n", durable=False)  # a result: made again
 
 
 def write_ik_outputs(out_dir: str | os.PathLike[str], result: IKResult,

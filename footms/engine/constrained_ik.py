@@ -368,9 +368,12 @@ class ConstrainedIK:
             return np.zeros(0)
         return np.asarray(self._fg(q), float).ravel()
 
-    def marker_positions(self, q: np.ndarray) -> np.ndarray:
-        """(n_markers, 3) model markers at ``q`` (hard constraints solved, couplers applied), m."""
-        q, _ = self.satisfy(np.asarray(q, float))
+    def marker_positions(self, q: np.ndarray, satisfied: bool = False) -> np.ndarray:
+        """(n_markers, 3) model markers at ``q`` (hard constraints solved, couplers applied), m.
+
+        ``satisfied``: ``q`` is a solution of :meth:`solve` (its hard constraints already hold), used as it is.
+        """
+        q = np.asarray(q, float) if satisfied else self.satisfy(np.asarray(q, float))[0]
         x = np.asarray(self._f(q)[0], float).ravel()
         return x.reshape(-1, 3)
 
@@ -409,7 +412,11 @@ class ConstrainedIK:
         q = np.array(q0, float)
         locked = [c.locked for c in self.model.coordinates]
         q[locked] = self.default_q[locked]
-        q, cost, r, J, g = self._evaluate(q, o, seen_w, refs)
+        try:
+            q, cost, r, J, g = self._evaluate(q, o, seen_w, refs)
+        except ConstraintSolveError:  # a warm start (extrapolated) where Newton does not reach the rhythms:
+            q[self.hdep] = self.default_q[self.hdep]  # start the arch coordinates from neutral instead
+            q, cost, r, J, g = self._evaluate(q, o, seen_w, refs)
         f = self.free
         H = _mm(J.T, J)
         grad = np.einsum("ij,i->j", J, r)
@@ -518,4 +525,4 @@ class ConstrainedIKSolver:
 
     def last_marker_positions(self) -> np.ndarray:
         """(n_markers, 3) model markers at the last solution, m."""
-        return self.ik.marker_positions(self.last.q)
+        return self.ik.marker_positions(self.last.q, satisfied=True)

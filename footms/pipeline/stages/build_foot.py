@@ -5,7 +5,8 @@ Five-segment: writes ``foot.yaml``, ``foot_report.csv``, ``foot.png``, ``Geometr
 ``build_foot`` options (a value in subject.yaml wins; ``footms build-foot --inertia`` wins over both).
 
 gm26 (``build_foot.model: gm26``, subject.yaml ``foot: {model: gm26}`` or ``footms build-foot --model
-gm26``): the 26-bone Glasgow-Maastricht foot with its rhythms (:func:`footms.foot.gm26.build.build_subject_gm26`);
+gm26``): the 26-bone Glasgow-Maastricht foot with its rhythms (:func:`footms.foot.gm26.template.subject_gm26`:
+from the subject's bones, or by template scaling with subject.yaml ``foot.template``);
 writes ``gm26.osim``, ``gm26_linearized.osim``, ``gm26_constraints.yaml``, ``gm26.yaml``,
 ``gm26_joints.csv`` and ``Geometry/`` (:func:`footms.foot.gm26.export.write_gm26_outputs`), with the
 ``build_foot.gm26_markers`` protocol on the bones.
@@ -18,20 +19,22 @@ from typing import Optional
 import numpy as np
 
 from footms.foot.build import build_subject_foot
-from footms.foot.gm26.build import build_subject_gm26, gm26_options
+from footms.foot.gm26.build import gm26_options
+from footms.foot.gm26.template import subject_gm26
 from footms.foot.gm26.export import write_gm26_outputs
 from footms.foot.gm26.markers import afm_points, protocol_markers
 from footms.foot.report import write_foot_outputs
 from footms.pipeline.context import StageContext
-from footms.pipeline.stage import StageOutput
+from footms.pipeline.stage import StageOutput, foot_model
+from footms.subject import load_subject
 
-__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_NOT_ATTACHED"]
+__all__ = ["IMPLEMENTATION", "inputs", "applicable", "run", "foot_model", "GM26_FIVE_SEGMENT_ONLY", "gm26_foot"]
 
 IMPLEMENTATION = "footms.foot.build.build_subject_foot"
-#: why the stages after build-foot skip a gm26 subject
-GM26_NOT_ATTACHED = ("the subject's foot is the 26-bone gm26 foot (foot.model), which is not attached to a leg yet: "
-                     "use its gm26.osim with `footms ik --constraints gm26_constraints.yaml`; `foot.model: "
-                     "five_segment` runs this stage")
+#: why the stages of the five-segment foot's joints (axes, moment-arms) skip a gm26 subject
+GM26_FIVE_SEGMENT_ONLY = ("the subject's foot is the 26-bone gm26 foot (foot.model): this stage reports the five-segment "
+                          "foot's joint axes (talocrural, subtalar, Chopart, Lisfranc, MTP); `foot.model: five_segment` "
+                          "runs it")
 
 
 def inputs(ctx: StageContext) -> list[Path]:
@@ -47,21 +50,19 @@ def applicable(ctx: StageContext) -> Optional[str]:
     return None
 
 
-def foot_model(ctx: StageContext) -> str:
-    """``five_segment`` or ``gm26``: the command line's ``--model``, else subject.yaml ``foot.model``, else
-    the ``build_foot.model`` option."""
-    if ctx.option("foot_model") is not None:
-        return str(ctx.option("foot_model"))
-    if "model" in ctx.subject.foot_settings:
-        return ctx.subject.foot_model
-    return str(ctx.section("build_foot")["model"])
+def gm26_foot(ctx: StageContext):
+    """The subject's gm26 foot (:func:`footms.foot.gm26.template.subject_gm26`: its own bones, or its
+    ``foot.template`` subject warped onto it), with the stage's five-segment options."""
+    sub = ctx.subject
+    tpl = load_subject(sub.gm26_template) if sub.gm26_template is not None else None
+    return subject_gm26(sub, gm26_options(sub, foot=ctx.foot_options()), tpl)
 
 
 def _run_gm26(ctx: StageContext, out: Path) -> StageOutput:
     cfg = ctx.section("build_foot")
     protocol = ctx.option("gm26_markers") or cfg["gm26_markers"]
     root = ctx.option("gm26_root") or cfg["gm26_root"]
-    foot = build_subject_gm26(ctx.subject, gm26_options(ctx.subject, foot=ctx.foot_options()))
+    foot = gm26_foot(ctx)
     markers, notes = [], []
     if protocol != "none":
         pts, notes = afm_points(foot, ctx.subject.load_landmarks()) if protocol != "dense" else ({}, [])
