@@ -6,6 +6,8 @@ process already imported does not count.
 from __future__ import annotations
 
 import json
+import signal
+import time
 import os
 import subprocess
 import sys
@@ -151,3 +153,32 @@ def test_lazy_module_stand_in():
     assert isinstance(m, types.ModuleType) and not lazy.is_loaded("footms_no_such_module_xyz")
     with pytest.raises(ModuleNotFoundError):
         m.anything
+
+
+def test_ctrl_c_during_a_lazy_import_is_not_lost(tmp_path):
+    """A package that swallows KeyboardInterrupt while it imports (trimesh wraps its optional imports
+    in ``except BaseException``) must not eat a Ctrl-C pressed during its first-use import: it is
+    held until the import ends, then interrupts."""
+    (tmp_path / "swallower.py").write_text(
+        "import pathlib, sys, time\n"
+        "pathlib.Path(sys.argv[1]).write_text('importing')\n"
+        "try:\n"
+        "    for _ in range(200):\n"
+        "        time.sleep(0.01)\n"
+        "except BaseException:\n"
+        "    pass\n"
+        "VALUE = 1\n")
+    marker = tmp_path / "marker"
+    code = ("import sys\nfrom footms.util import lazy\nlazy.install(['swallower'])\nimport swallower\n"
+            "swallower.VALUE\nimport time\nfor _ in range(500):\n    time.sleep(0.01)\nprint('not interrupted')\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    p = subprocess.Popen([sys.executable, "-c", code, str(marker)], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    for _ in range(60000):  # until the import has started (a hang guard, not a timing)
+        if marker.exists() or p.poll() is not None:
+            break
+        time.sleep(0.01)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=600)
+    assert "not interrupted" not in out
+    assert p.returncode != 0 and "KeyboardInterrupt" in err

@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
+import signal
 import sys
 import threading
 import types
@@ -49,12 +50,27 @@ def _load(name: str) -> types.ModuleType:
             if isinstance(f, _Finder):
                 f.loading.add(name)
         sys.modules.pop(name, None)
+        mask = _hold_ctrl_c()
         try:
             return importlib.import_module(name)
         finally:
             for f in sys.meta_path:
                 if isinstance(f, _Finder):
                     f.loading.discard(name)
+            if mask is not None:  # a Ctrl-C pressed during the import is delivered now
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _hold_ctrl_c():
+    """Block SIGINT while a heavy module is imported at first use (the old mask; None: not blocked).
+
+    Some packages swallow a KeyboardInterrupt raised while they import (trimesh wraps failed optional
+    imports with ``except BaseException``): a Ctrl-C during such an import, now in the middle of a
+    stage, would be lost. Blocked, it waits until the import is done and then interrupts as usual.
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
 
 
 class _Loader(importlib.abc.Loader):
