@@ -83,11 +83,16 @@ def main(argv=None) -> int:
         _, R_fm = km.evaluate_many(f, Q)  # (N, 12, 2)
         best = min(best, time.perf_counter() - t0)
     t_fm = best
+    best_cached = np.inf
+    for _ in range(max(1, args.repeat)):  # the function as a later process loads it (native code when compiled)
+        t0 = time.perf_counter()
+        km.evaluate_many(f_cached, Q)
+        best_cached = min(best_cached, time.perf_counter() - t0)
     R_fm = np.asarray(R_fm).reshape(args.poses, len(MUSCLES), len(COORDINATES))
     print(f"footms : build + compile {t_build:8.3f} s (once; {'built' if built_now else 'from the cache'}), "
           f"from the cache {t_load:8.3f} s ({'native code' if native else 'virtual machine'})")
     print(f"footms : {args.poses} poses x {len(MUSCLES)} muscles x {len(COORDINATES)} coordinates "
-          f"{t_fm:8.4f} s (batched, best of {args.repeat})")
+          f"{t_fm:8.4f} s (batched, best of {args.repeat}), {best_cached:8.4f} s loaded from the cache")
 
     if not opensim_available():
         print("OpenSim: not importable in this interpreter; no comparison")
@@ -109,8 +114,8 @@ def main(argv=None) -> int:
     print(f"OpenSim: same loop {t_os:8.4f} s (setValue/realizePosition/computeMomentArm only; "
           f"process incl. model load {t_proc:.2f} s)")
     print(f"ratio  : OpenSim / footms = {t_os / t_fm:.1f}x  "
-          f"(incl. footms build+compile: {t_os / (t_fm + t_build):.2f}x; incl. loading it from the cache: "
-          f"{t_os / (t_fm + t_load):.1f}x)")
+          f"(incl. footms build+compile: {t_os / (t_fm + t_build):.2f}x); from the cache: "
+          f"{t_os / best_cached:.1f}x, {t_os / (best_cached + t_load):.1f}x including loading it")
     print(f"check  : max |footms - OpenSim| moment arm {err:.2e} m")
     return 0
 
