@@ -50,27 +50,43 @@ def _load(name: str) -> types.ModuleType:
             if isinstance(f, _Finder):
                 f.loading.add(name)
         sys.modules.pop(name, None)
-        mask = _hold_ctrl_c()
+        held: list = []
+        previous = _hold_ctrl_c(held)
         try:
-            return importlib.import_module(name)
+            mod = importlib.import_module(name)
         finally:
             for f in sys.meta_path:
                 if isinstance(f, _Finder):
                     f.loading.discard(name)
-            if mask is not None:  # a Ctrl-C pressed during the import is delivered now
-                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+        if held:  # Ctrl-C was pressed during the import: interrupt now, as the user's handler would
+            if callable(previous):
+                previous(signal.SIGINT, None)
+            elif previous == signal.SIG_DFL:
+                raise KeyboardInterrupt
+        return mod
 
 
-def _hold_ctrl_c():
-    """Block SIGINT while a heavy module is imported at first use (the old mask; None: not blocked).
+def _hold_ctrl_c(held: list):
+    """Hold SIGINT while a heavy module is imported at first use; returns the handler to restore (None:
+    not held: not the main thread, or a handler Python did not install).
 
     Some packages swallow a KeyboardInterrupt raised while they import (trimesh wraps failed optional
     imports with ``except BaseException``): a Ctrl-C during such an import, now in the middle of a
-    stage, would be lost. Blocked, it waits until the import is done and then interrupts as usual.
+    stage, would be lost. Held (the handler only notes it in ``held``), it interrupts when the import
+    is done.
     """
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         return None
-    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is None:  # a handler installed outside Python: left alone
+        return None
+    try:
+        signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    except (ValueError, OSError):
+        return None
+    return previous
 
 
 class _Loader(importlib.abc.Loader):
