@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
+import signal
 import sys
 import threading
 import types
@@ -49,12 +50,43 @@ def _load(name: str) -> types.ModuleType:
             if isinstance(f, _Finder):
                 f.loading.add(name)
         sys.modules.pop(name, None)
+        held: list = []
+        previous = _hold_ctrl_c(held)
         try:
-            return importlib.import_module(name)
+            mod = importlib.import_module(name)
         finally:
             for f in sys.meta_path:
                 if isinstance(f, _Finder):
                     f.loading.discard(name)
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+        if held:  # Ctrl-C was pressed during the import: interrupt now, as the user's handler would
+            if callable(previous):
+                previous(signal.SIGINT, None)
+            elif previous == signal.SIG_DFL:
+                raise KeyboardInterrupt
+        return mod
+
+
+def _hold_ctrl_c(held: list):
+    """Hold SIGINT while a heavy module is imported at first use; returns the handler to restore (None:
+    not held: not the main thread, or a handler Python did not install).
+
+    Some packages swallow a KeyboardInterrupt raised while they import (trimesh wraps failed optional
+    imports with ``except BaseException``): a Ctrl-C during such an import, now in the middle of a
+    stage, would be lost. Held (the handler only notes it in ``held``), it interrupts when the import
+    is done.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is None:  # a handler installed outside Python: left alone
+        return None
+    try:
+        signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    except (ValueError, OSError):
+        return None
+    return previous
 
 
 class _Loader(importlib.abc.Loader):
