@@ -251,7 +251,7 @@ def test_gravity_study_on_the_real_right_foot(real_study):
     from the .mot); the fit lowers the error; the shock table reaches the report; the floor force at
     gravity 1.0 exceeds the one at 0.5 (the same drop, half the weight)."""
     from footms.io.storage import read_storage
-    from footms.study.config import load_study
+    from footms.study.study_file import load_study
 
     doc = yaml.safe_load(GRAVITY_CONFIG.read_text())
     doc["subjects_dir"] = str(real_study["subjects"])

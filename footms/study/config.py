@@ -12,7 +12,7 @@ Two kinds of YAML file:
 * a **study config** (``configs/study.yaml``, ``configs/demo_study.yaml``):
   subjects, groups, trials, stages, the pipeline config and per-study /
   per-subject overrides, statistics and report settings
-  (:data:`STUDY_SCHEMA`, :func:`load_study`).
+  (:data:`STUDY_SCHEMA`; a study file is read by :func:`footms.study.study_file.load_study`).
 
 Validation (:func:`validate`) lists every problem at once, each naming the
 file and the dotted key: an unknown key (with the closest known key
