@@ -63,7 +63,7 @@ from footms.model.frames import PhysicalOffsetFrame, xyz_angles, xyz_matrix
 from footms.model.functions import FUNCTION_TYPES
 from footms.model.uninterpreted import summary
 
-__all__ = ["read_osim", "write_osim", "model_to_xml", "OsimWarning"]
+__all__ = ["read_osim", "read_osim_quietly", "write_osim", "model_to_xml", "OsimWarning"]
 
 WRITE_VERSION = "40000"
 _FUNCTIONS = tuple(FUNCTION_TYPES)  # the function types footms reads, in model/functions.py order
@@ -831,6 +831,14 @@ def read_osim(path: str | Path) -> Model:
 
 
 # ----------------------------------------------------------------- writing
+
+def read_osim_quietly(path: str | Path) -> Model:
+    """:func:`read_osim` without repeating its warnings: for a model an earlier footms stage wrote
+    (and whose reader notes that stage already printed)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_osim(path)
+
 def _function_xml(parent: ET.Element, fun, name: Optional[str] = "function") -> ET.Element:
     kind = type(fun).__name__
     attrib = {} if name is None else {"name": name}

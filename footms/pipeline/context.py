@@ -22,7 +22,7 @@ from footms.foot.segments import SHANK_BONES
 from footms.foot.shank import ShankMeasures, shank_measures
 from footms.foot.template import PhalanxTemplate
 from footms.io.errors import FootmsInputError
-from footms.io.osim import read_osim
+from footms.io.osim import read_osim_quietly
 from footms.model import Model
 from footms.study.config import PipelineConfig
 from footms.subject import Subject, WalkingTrial
@@ -188,9 +188,7 @@ class StageContext:
     @staticmethod
     def read_model(path) -> Model:
         """Read an .osim model (the reader's notes are not repeated: the stage that wrote it said them)."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return read_osim(path)
+        return read_osim_quietly(path)
 
     def generic_model(self) -> str:
         """The generic leg: the command's ``--generic``, else subject.yaml ``generic_model``, else the

@@ -33,6 +33,7 @@ from footms.analyses.trial_loads import read_trial_loads
 from footms.engine import KinematicModel
 from footms.foot.segments import side_suffix
 from footms.io.errors import FootmsInputError
+from footms.io.osim import read_osim_quietly
 from footms.io.pressure import PressureRecording, read_pressure
 from footms.io.storage import read_storage
 from footms.io.tables import write_table
@@ -249,7 +250,7 @@ def contact_command(out: Optional[Path], subject, trial: str, settings: dict, pn
         if not path.is_file():
             raise FootmsInputError(f"{path}: not found; --method contact needs the scaled model and the trial's IK "
                                    f"motion. Fix: run `{cmd} {subject.folder}` first")
-    model = StageContext.read_model(model_path)
+    model = read_osim_quietly(model_path)
     side = subject.side or "right"
     loads, data = read_trial_loads(wt, model, side)
     if loads is None:
