@@ -75,6 +75,7 @@ from footms.model import Marker
 __all__ = [
     "AttachResult",
     "attach_foot",
+    "splice_foot",
     "write_attach_outputs",
     "attach_summary",
     "load_generic",
@@ -226,57 +227,11 @@ def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Map
     model.credits = (gen.credits + "\n" if gen.credits else "") + (
         f"Personalized five-segment {foot.side} foot of {foot.subject_id} attached by footms "
         "(van den Heuvel 2023 method).")
-    # bodies: the five segments where the generic talus was
-    bodies = {}
-    for b in gen.bodies:
-        if b == "talus" + sfx:
-            for nb, nbody in fm.bodies.items():
-                bodies[nb] = nbody
-        elif b not in old:
-            bodies[b] = model.bodies[b]
-    model.bodies = bodies
-    # joints: the five pins where the generic ankle was
-    joints = []
-    for j in model.joints:
-        if j.child_body in old:
-            if j.child_body == "talus" + sfx:
-                for nj in fm.joints:
-                    if nj.name == tc.joint_name:
-                        nj.parent_frame = OffsetFrame(
-                            f"{tibia}_offset", tibia, translation=p_tt.copy(),
-                            orientation=euler_xyz(R_tt @ rotation_with_z(tc.axis_model)))
-                    joints.append(nj)
-            continue
-        joints.append(j)
-    model.joints = joints
-    # muscles
-    by_point = {(p.muscle, p.point): p for p in points}
-    changed = []
-    for m in model.muscles.values():
-        hit = False
-        for pp in m.path.points:
-            if pp.body in old:
-                pl = by_point[(m.name, pp.name)]
-                pp.body = pl.body
-                pp.location = np.asarray(pl.location, float).copy()
-                hit = True
-        if hit:
-            changed.append(m.name)
-    # generic markers on the removed bodies
-    gone = [mk for mk in model.markers.values() if mk.body in old]
-    for mk in gone:
-        del model.markers[mk.name]
-    if gone:
-        notes.append("generic marker(s) on the replaced bodies dropped: " + ", ".join(mk.name for mk in gone))
-    # uninterpreted components that refer to the replaced bodies
-    for key, items in list(model.other_xml.items()):
-        keep = []
-        for x in items:
-            if any(f"/bodyset/{b}<" in x or f"/bodyset/{b}/" in x or f">{b}<" in x for b in old):
-                notes.append(f"{key} component dropped (it refers to a replaced foot body): {x[:80]}...")
-            else:
-                keep.append(x)
-        model.other_xml[key] = keep
+    parent = OffsetFrame(f"{tibia}_offset", tibia, translation=p_tt.copy(),
+                         orientation=euler_xyz(R_tt @ rotation_with_z(tc.axis_model)))
+    changed, n0 = splice_foot(model, gen, old, fm, "talus" + sfx, tc.joint_name, parent,
+                              {(p.muscle, p.point): (p.body, p.location) for p in points})
+    notes += n0
 
     placed_markers: list[PlacedMarker] = []
     if markers:
@@ -422,3 +377,81 @@ def export_model(model: Model, out_path, mesh_sources: Mapping[str, object] = No
             write_vtp(dest, v, f)
         written.append(dest)
     return {"model": write_osim(model, out_path), "meshes": written, "missing": missing}
+
+
+def splice_foot(model: Model, generic: Model, old, foot: Model, talus: str, talocrural: str,
+                parent: OffsetFrame, points: Mapping[tuple[str, str], tuple[str, np.ndarray]]
+                ) -> tuple[list[str], list[str]]:
+    """Put a personal foot's bodies and joints where a generic leg's foot bodies were (in place).
+
+    Parameters
+    ----------
+    model : Model
+        A copy of ``generic``, changed in place: the bodies in ``old`` go, ``foot``'s bodies stand
+        where the generic ``talus`` was (body order kept), ``foot``'s joints replace the joints of
+        the ``old`` bodies, and ``foot``'s joint ``talocrural`` hangs from ``parent``; ``foot``'s
+        constraints are added to the model's.
+    generic : Model
+        The generic leg (its body order).
+    old : collection of str
+        The generic foot bodies replaced (talus, calcn, toes of one side).
+    foot : Model
+        The personal foot as a model (its root joint named ``talocrural``).
+    talus, talocrural : str
+        The generic talus body's name; the name of ``foot``'s joint that hangs from the tibia.
+    parent : OffsetFrame
+        ``talocrural``'s new parent frame on the tibia (translation m, orientation rad).
+    points : mapping (muscle, path point) -> (body, (3,) float location, m, in that body)
+        Where each muscle path point on an ``old`` body goes.
+
+    Returns
+    -------
+    changed : list of str
+        The muscles with a point moved.
+    notes : list of str
+        What was dropped: the generic markers on the replaced bodies, uninterpreted components
+        that refer to them.
+    """
+    bodies = {}
+    for b in generic.bodies:
+        if b == talus:
+            bodies.update(foot.bodies)
+        elif b not in old:
+            bodies[b] = model.bodies[b]
+    model.bodies = bodies
+    joints = []
+    for j in model.joints:
+        if j.child_body in old:
+            if j.child_body == talus:
+                for nj in foot.joints:
+                    if nj.name == talocrural:
+                        nj.parent_frame = parent
+                    joints.append(nj)
+            continue
+        joints.append(j)
+    model.joints = joints
+    model.constraints = list(model.constraints) + list(foot.constraints)
+    changed, notes = [], []
+    for m in model.muscles.values():
+        hit = False
+        for pp in m.path.points:
+            if pp.body in old:
+                pp.body, loc = points[(m.name, pp.name)]
+                pp.location = np.asarray(loc, float).copy()
+                hit = True
+        if hit:
+            changed.append(m.name)
+    gone = [mk for mk in model.markers.values() if mk.body in old]
+    for mk in gone:
+        del model.markers[mk.name]
+    if gone:
+        notes.append("generic marker(s) on the replaced bodies dropped: " + ", ".join(mk.name for mk in gone))
+    for key, items in list(model.other_xml.items()):
+        keep = []
+        for x in items:
+            if any(f"/bodyset/{b}<" in x or f"/bodyset/{b}/" in x or f">{b}<" in x for b in old):
+                notes.append(f"{key} component dropped (it refers to a replaced foot body): {x[:80]}...")
+            else:
+                keep.append(x)
+        model.other_xml[key] = keep
+    return changed, notes

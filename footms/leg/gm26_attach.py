@@ -49,7 +49,7 @@ from footms.io.errors import FootmsInputError
 from footms.io.osim import write_osim
 from footms.io.rhythm_constraints import write_constraints
 from footms.leg.afm_markers import PlacedMarker, shank_afm_markers
-from footms.leg.attach import check_generic_foot, load_generic, prescale_table
+from footms.leg.attach import check_generic_foot, load_generic, prescale_table, splice_foot
 from footms.leg.muscle_points import MAX_BONE_DISTANCE, PlacedPoint, default_frames, mesh_distance, \
     place_foot_muscle_points
 from footms.model import Marker, Model, OffsetFrame
@@ -192,51 +192,11 @@ def attach_gm26(foot: Gm26Foot, generic=None, *, registration: str = "similarity
     model.name = name or f"{gen.name}_{foot.subject_id}_gm26{sfx}"
     model.credits = (gen.credits + "\n" if gen.credits else "") + (
         f"Personalized 26-bone (Glasgow-Maastricht) {foot.side} foot of {foot.subject_id} attached by footms.")
-    bodies = {}
-    for b in gen.bodies:
-        if b == "talus" + sfx:
-            bodies.update(fm.bodies)
-        elif b not in old:
-            bodies[b] = model.bodies[b]
-    model.bodies = bodies
-    joints = []
-    for j in model.joints:
-        if j.child_body in old:
-            if j.child_body == "talus" + sfx:
-                for nj in fm.joints:
-                    if nj.name == f"talocrural{sfx}":
-                        nj.parent_frame = OffsetFrame(f"{tibia}_offset", tibia, translation=p_tt.copy(),
-                                                      orientation=euler_xyz(R_tt @ tc.frame_model))
-                    joints.append(nj)
-            continue
-        joints.append(j)
-    model.joints = joints
-    model.constraints = list(model.constraints) + list(fm.constraints)
-    by_point = {(p.placed.muscle, p.placed.point): p for p in points}
-    changed = []
-    for m in model.muscles.values():
-        hit = False
-        for pp in m.path.points:
-            if pp.body in old:
-                pl = by_point[(m.name, pp.name)]
-                pp.body = pl.body
-                pp.location = pl.location.copy()
-                hit = True
-        if hit:
-            changed.append(m.name)
-    gone = [mk for mk in model.markers.values() if mk.body in old]
-    for mk in gone:
-        del model.markers[mk.name]
-    if gone:
-        notes.append("generic marker(s) on the replaced bodies dropped: " + ", ".join(mk.name for mk in gone))
-    for key, items in list(model.other_xml.items()):
-        keep = []
-        for x in items:
-            if any(f"/bodyset/{b}<" in x or f"/bodyset/{b}/" in x or f">{b}<" in x for b in old):
-                notes.append(f"{key} component dropped (it refers to a replaced foot body): {x[:80]}...")
-            else:
-                keep.append(x)
-        model.other_xml[key] = keep
+    parent = OffsetFrame(f"{tibia}_offset", tibia, translation=p_tt.copy(),
+                         orientation=euler_xyz(R_tt @ tc.frame_model))
+    changed, n0 = splice_foot(model, gen, old, fm, "talus" + sfx, f"talocrural{sfx}", parent,
+                              {(p.placed.muscle, p.placed.point): (p.body, p.location) for p in points})
+    notes += n0
     shank: list[PlacedMarker] = []
     if shank_markers:
         shank, n2 = shank_afm_markers(model, foot.five, mesh_folders=mesh_folders)
