@@ -76,6 +76,7 @@ __all__ = [
     "AttachResult",
     "attach_foot",
     "splice_foot",
+    "talocrural_parent",
     "write_attach_outputs",
     "attach_summary",
     "load_generic",
@@ -214,12 +215,6 @@ def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Map
                      "has them on the bone); name a landmark <muscle>_<r|l>-P<k> to place that point")
     fm = to_model(foot, root="talocrural")
 
-    # neutral pose: the foot model frame = the generic talus frame (in the tibia)
-    frames = default_frames(gen, [tibia, "talus" + sfx])
-    Rt, pt = frames[tibia]
-    Ra, pa = frames["talus" + sfx]
-    R_tt = Rt.T @ Ra
-    p_tt = Rt.T @ (pa - pt)
     tc = foot.joints["talocrural"]
 
     model = gen.copy()
@@ -227,8 +222,7 @@ def attach_foot(foot: PersonalizedFoot, generic=None, *, proposals: Optional[Map
     model.credits = (gen.credits + "\n" if gen.credits else "") + (
         f"Personalized five-segment {foot.side} foot of {foot.subject_id} attached by footms "
         "(van den Heuvel 2023 method).")
-    parent = OffsetFrame(f"{tibia}_offset", tibia, translation=p_tt.copy(),
-                         orientation=euler_xyz(R_tt @ rotation_with_z(tc.axis_model)))
+    parent = talocrural_parent(gen, tibia, "talus" + sfx, rotation_with_z(tc.axis_model))
     changed, n0 = splice_foot(model, gen, old, fm, "talus" + sfx, tc.joint_name, parent,
                               {(p.muscle, p.point): (p.body, p.location) for p in points})
     notes += n0
@@ -455,3 +449,31 @@ def splice_foot(model: Model, generic: Model, old, foot: Model, talus: str, talo
                 keep.append(x)
         model.other_xml[key] = keep
     return changed, notes
+
+
+def talocrural_parent(generic: Model, tibia: str, talus: str, joint_rotation: np.ndarray) -> OffsetFrame:
+    """The talocrural joint's parent frame on the tibia for a foot put where the generic talus is.
+
+    In the neutral pose the personal foot's model frame is the generic talus frame (both in the
+    tibia at the generic model's default pose).
+
+    Parameters
+    ----------
+    generic : Model
+        The generic leg.
+    tibia, talus : str
+        Its tibia and talus bodies (one side).
+    joint_rotation : (3, 3) float
+        The talocrural joint frame's axes (columns) in the foot's model frame.
+
+    Returns
+    -------
+    OffsetFrame
+        ``<tibia>_offset`` on ``tibia``: translation (m) and body-fixed XYZ orientation (rad) in the
+        tibia frame.
+    """
+    frames = default_frames(generic, [tibia, talus])
+    Rt, pt = frames[tibia]
+    Ra, pa = frames[talus]
+    return OffsetFrame(f"{tibia}_offset", tibia, translation=Rt.T @ (pa - pt),
+                       orientation=euler_xyz(Rt.T @ Ra @ joint_rotation))

@@ -38,7 +38,6 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from footms.foot.build import euler_xyz
 from footms.foot.gm26.bones import BONES
 from footms.foot.gm26.build import Gm26Foot, gm26_model
 from footms.foot.gm26.export import ArchCouplerFit, fit_arch_couplers, write_body_meshes
@@ -49,10 +48,10 @@ from footms.io.errors import FootmsInputError
 from footms.io.osim import write_osim
 from footms.io.rhythm_constraints import write_constraints
 from footms.leg.afm_markers import PlacedMarker, shank_afm_markers
-from footms.leg.attach import check_generic_foot, load_generic, prescale_table, splice_foot
-from footms.leg.muscle_points import MAX_BONE_DISTANCE, PlacedPoint, default_frames, mesh_distance, \
+from footms.leg.attach import check_generic_foot, load_generic, prescale_table, splice_foot, talocrural_parent
+from footms.leg.muscle_points import MAX_BONE_DISTANCE, PlacedPoint, mesh_distance, \
     place_foot_muscle_points
-from footms.model import Marker, Model, OffsetFrame
+from footms.model import Marker, Model
 
 __all__ = ["SEGMENT_BONES", "Gm26PlacedPoint", "Gm26AttachResult", "attach_gm26", "write_gm26_attach_outputs",
            "gm26_attach_summary"]
@@ -181,19 +180,13 @@ def attach_gm26(foot: Gm26Foot, generic=None, *, registration: str = "similarity
                                  "named after it (e.g. tib_ant_r-P3).")
 
     fm = gm26_model(foot, root="talocrural", couplers=True)
-    frames = default_frames(gen, [tibia, "talus" + sfx])
-    Rt, pt = frames[tibia]
-    Ra, pa = frames["talus" + sfx]
-    R_tt = Rt.T @ Ra
-    p_tt = Rt.T @ (pa - pt)
     tc = foot.joints["talocrural"]
 
     model = gen.copy()
     model.name = name or f"{gen.name}_{foot.subject_id}_gm26{sfx}"
     model.credits = (gen.credits + "\n" if gen.credits else "") + (
         f"Personalized 26-bone (Glasgow-Maastricht) {foot.side} foot of {foot.subject_id} attached by footms.")
-    parent = OffsetFrame(f"{tibia}_offset", tibia, translation=p_tt.copy(),
-                         orientation=euler_xyz(R_tt @ tc.frame_model))
+    parent = talocrural_parent(gen, tibia, "talus" + sfx, tc.frame_model)
     changed, n0 = splice_foot(model, gen, old, fm, "talus" + sfx, f"talocrural{sfx}", parent,
                               {(p.placed.muscle, p.placed.point): (p.body, p.location) for p in points})
     notes += n0
