@@ -26,6 +26,7 @@ import sys
 
 import numpy as np
 import opensim as osim
+from osim_cli import append_ground_poses
 
 
 def cmd_evaluate(model_path: str, poses_path: str, out_path: str) -> None:
@@ -68,19 +69,7 @@ def cmd_evaluate(model_path: str, poses_path: str, out_path: str) -> None:
         qerr = state.getQErr()
         out["qerr"].append(max([abs(qerr.get(i)) for i in range(qerr.size())], default=0.0))
         out["q_read"].append([c.getValue(state) for c in coords])
-        origins, rots = [], []
-        for b in bodies:
-            T = b.getTransformInGround(state)
-            p, R = T.p(), T.R()
-            origins.append([p.get(i) for i in range(3)])
-            rots.append([[R.get(i, j) for j in range(3)] for i in range(3)])
-        out["body_origin"].append(origins)
-        out["body_rotation"].append(rots)
-        mk = []
-        for m in markers:
-            p = m.getLocationInGround(state)
-            mk.append([p.get(i) for i in range(3)])
-        out["marker_position"].append(mk)
+        append_ground_poses(out, state, bodies, markers)
         out["lengths"].append([m.getLength(state) for m in mus])
         out["moment_arms"].append([[m.computeMomentArm(state, c) for c in all_coords] for m in mus])
     with open(out_path, "w") as fh:

@@ -28,6 +28,7 @@ import sys
 
 import numpy as np
 import opensim as osim
+from osim_cli import append_ground_poses
 
 
 def cmd_assembled(argv) -> None:
@@ -76,19 +77,7 @@ def cmd_assembled(argv) -> None:
         model.assemble(state)
         model.realizePosition(state)
         out["q"].append([c.getValue(state) for c in all_coords])
-        origins, rots = [], []
-        for b in bodies:
-            T = b.getTransformInGround(state)
-            p, R = T.p(), T.R()
-            origins.append([p.get(i) for i in range(3)])
-            rots.append([[R.get(i, j) for j in range(3)] for i in range(3)])
-        out["body_origin"].append(origins)
-        out["body_rotation"].append(rots)
-        mk = []
-        for m in markers:
-            p = m.getLocationInGround(state)
-            mk.append([p.get(i) for i in range(3)])
-        out["marker_position"].append(mk)
+        append_ground_poses(out, state, bodies, markers)
         if pairs:
             model.realizeVelocity(state)
             out["lengths"].append([muscles.get(m).getLength(state) for m in mus_names])

@@ -40,3 +40,17 @@ def dispatch(argv: list[str], commands: Mapping[str, Callable[[list[str]], dict]
         return 2
     print(json.dumps(commands[cmd](rest)))
     return 0
+
+
+def append_ground_poses(out: dict, state, bodies, markers) -> None:
+    """Append the realized ``state``'s body origins (m) and rotations and marker positions (m), in
+    ground, to ``out["body_origin"]``, ``out["body_rotation"]`` and ``out["marker_position"]``."""
+    origins, rots = [], []
+    for b in bodies:
+        T = b.getTransformInGround(state)
+        p, R = T.p(), T.R()
+        origins.append([p.get(i) for i in range(3)])
+        rots.append([[R.get(i, j) for j in range(3)] for i in range(3)])
+    out["body_origin"].append(origins)
+    out["body_rotation"].append(rots)
+    out["marker_position"].append([[m.getLocationInGround(state).get(i) for i in range(3)] for m in markers])
