@@ -11,6 +11,7 @@ import dataclasses
 import json
 import math
 import warnings
+import zlib
 
 import casadi as ca
 import numpy as np
@@ -270,9 +271,12 @@ def test_element_generalized_forces_match_opensim(name, tmp_path):
     need_opensim()
     path = need_shared(MODELS / name)
     m = _read(path)
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    # a seed stable across processes (str hash is salted per process)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
     if m.contact_geometry:
-        Q, U = states_in_contact(m, max(8, len(sphere_plane_pairs(m))), rng, each=True)
+        # every sphere-plane pair in contact in its own state (positive depth), so each element acts
+        Q, U = states_in_contact(m, max(8, len(sphere_plane_pairs(m))), rng, depth=(0.0005, 0.008),
+                                 each=True)
         Q2, U2 = random_states(m, 4, rng)
         Q, U = np.vstack([Q, Q2]), np.vstack([U, U2])
     else:
