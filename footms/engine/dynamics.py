@@ -45,6 +45,7 @@ import numpy as np
 
 from footms.model import Model
 
+from footms.engine.batch import evaluate_frames
 from footms.engine.compile import cached_function, model_digest
 from footms.engine.kinematic_model import KinematicModel
 
@@ -260,10 +261,9 @@ class Dynamics:
 
     # ---------------------------------------------------------- evaluation
     def _run(self, f: ca.Function, args: list[np.ndarray]) -> np.ndarray:
-        n = args[0].shape[0]
-        fm = f.map(n, "serial") if n > 1 else f
-        out = fm(*[a.T for a in args])
-        return np.asarray(out)
+        """The output of ``f`` at the frames of ``args`` (each (N, ...)): (N, numel), column-major per frame."""
+        (out,) = evaluate_frames(f, args)
+        return out
 
     def inverse_dynamics(self, Q, Qd, Qdd, ext=None) -> np.ndarray:
         """Generalized forces (N, nq) conjugate to the speeds u: N·m (rotational), N (translational).
@@ -291,23 +291,21 @@ class Dynamics:
         else:
             E = _batch(np.asarray(ext, dtype=float).reshape(n, -1) if np.size(ext) else
                        np.zeros((n, 0)), n, ne, "ext")
-        out = self._run(self.function, [Q, Qd, Qdd, E])
-        return out.T.reshape(n, self.nq)
+        return self._run(self.function, [Q, Qd, Qdd, E])
 
     def mass_matrix(self, Q) -> np.ndarray:
         """Mass matrix M(q), (N, nq, nq), kg m^2 / kg m / kg entries."""
         Q = _batch(Q, None, self.nq, "Q")
         n = Q.shape[0]
-        out = self._run(self.mass_matrix_function, [Q])  # (nq, nq * n)
-        return out.reshape(self.nq, n, self.nq).transpose(1, 0, 2)
+        out = self._run(self.mass_matrix_function, [Q])  # (n, nq * nq), column-major
+        return out.reshape(n, self.nq, self.nq).transpose(0, 2, 1)
 
     def bias_forces(self, Q, Qd) -> np.ndarray:
         """Coriolis, centrifugal and gravity terms C(q, u) u + G(q), (N, nq); ``Qd`` holds u."""
         Q = _batch(Q, None, self.nq, "Q")
         n = Q.shape[0]
         Qd = _batch(Qd, n, self.nq, "Qd")
-        out = self._run(self.bias_function, [Q, Qd])
-        return out.T.reshape(n, self.nq)
+        return self._run(self.bias_function, [Q, Qd])
 
     def gravity_forces(self, Q) -> np.ndarray:
         """G(q) (N, nq): generalized forces that hold the model still against gravity."""

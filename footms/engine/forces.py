@@ -60,6 +60,7 @@ from footms.model.forces import (
     element_coordinate,
 )
 
+from footms.engine.batch import evaluate_frames
 from footms.engine.contact import (
     CONTACT_LAWS,
     BodyLoad,
@@ -609,9 +610,8 @@ class ForceSet:
         Qd = np.atleast_2d(np.asarray(Qd, dtype=float))
         if Q.shape != Qd.shape or Q.shape[1] != self.nq:
             raise ValueError(f"expected Q and Qd of shape (N, {self.nq}), got {Q.shape} and {Qd.shape}")
-        n = Q.shape[0]
-        fm = f.map(n, "serial") if n > 1 else f
-        return np.asarray(fm(Q.T, Qd.T)).T.reshape(n, -1)
+        (out,) = evaluate_frames(f, [Q, Qd])
+        return out
 
     def generalized_forces(self, Q, Qd) -> np.ndarray:
         """(N, nq) generalized forces the elements apply (N·m / N) at (Q, Qd) (rad, m; rad/s, m/s)."""

@@ -28,6 +28,7 @@ import numpy as np
 
 from footms.model import Model, check_interpreted
 
+from footms.engine.batch import evaluate_frames
 from footms.engine.compile import cached_function, model_digest
 from footms.engine.constraints import complete_coordinates, coupler_residuals, coupling_vector
 from footms.engine.frames import body_poses, kinematic_matrix
@@ -111,9 +112,7 @@ class KinematicModel:
         return ca.SX.sym("v", self.nq)
 
     def _eval2(self, f: ca.Function, A, B) -> np.ndarray:
-        n = A.shape[0]
-        fm = f.map(n, "serial") if n > 1 else f
-        return np.asarray(fm(A.T, B.T)).T.reshape(n, self.nq)
+        return evaluate_frames(f, [A, B])[0]
 
     # ---------------------------------------------------------- couplers
     @cached_property
@@ -379,13 +378,8 @@ class KinematicModel:
         """Evaluate a compiled function of q over N poses; returns each output stacked (N, ...)."""
         Q = _batch(Q, self.nq)
         n = Q.shape[0]
-        fm = f.map(n, "serial") if n > 1 else f
-        outs = fm(Q.T)
-        if not isinstance(outs, (list, tuple)):
-            outs = [outs]
         res = []
-        for o, shape in zip(outs, [f.size_out(i) for i in range(f.n_out())]):
-            arr = np.asarray(o)  # (rows, cols * n)
-            r, c = shape
-            res.append(arr.reshape(r, n, c).transpose(1, 0, 2) if c > 1 else arr.T.reshape(n, r))
+        for j, out in enumerate(evaluate_frames(f, [Q])):
+            r, c = f.size_out(j)
+            res.append(out.reshape(n, c, r).transpose(0, 2, 1) if c > 1 else out)
         return res
