@@ -50,7 +50,7 @@ def _solve_ipopt_batched(B, tau, lb, ub, opts: SOOptions, x0=None):
     N, nc, n = B.shape
     m = _slack_sizes(n, nc)
     mask = np.any(B != 0.0, axis=0)
-    Adm = _qp_matrices(B, mask, nc, n)
+    Adm = _qp_matrices(B, mask)
     z = ca.MX.sym("z", N * m)
     Z = ca.reshape(z, m, N)
     X = Z[:n, :]
@@ -148,31 +148,66 @@ def _conic_opts(plugin: str, opts: SOOptions) -> dict:
     return {"error_on_fail": False}
 
 
-def _qp_matrices(B, mask, nc: int, n: int) -> ca.DM:
-    """The batched equality matrix: block k is ``[B_k (masked columns) | I | -I]`` ((N nc) x (N m), CSC).
+def _block_pattern(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the nonzeros of one frame's block ``[B_k (mask) | I | -I]``, column-major."""
+    nc = mask.shape[0]
+    eye = np.eye(nc, dtype=bool)
+    cols, rows = np.nonzero(np.hstack([mask, eye, eye]).T)
+    return rows, cols
 
-    Built in numpy (scipy.sparse costs 0.2 s to import and 0.1 s to assemble 95 blocks); exact zeros
-    of a block are left out, as a sparse matrix of that block would.
+
+def _sparsity(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray) -> ca.Sparsity:
+    """A CasADi pattern from column-major sorted (rows, cols)."""
+    colind = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ncol))])
+    return ca.Sparsity(nrow, ncol, colind.tolist(), rows.tolist())
+
+
+def _qp_blocks(B, mask) -> tuple[ca.Sparsity, np.ndarray]:
+    """The batched equality matrix: block k is ``[B_k | I | -I]`` on the diagonal ((N nc) x (N m)).
+
+    Every block has the pattern of ``mask`` (the controls that act on a coordinate at some
+    frame), so the pattern is one block repeated (``diagcat``, fast to build); the nonzeros
+    (column-major) are returned as a numpy vector, for :meth:`casadi.Function.buffer` or a DM.
     """
-    N = B.shape[0]
+    N, nc, n = B.shape
     m = _slack_sizes(n, nc)
-    Bm = np.where(mask, B, 0.0)
-    k, j, r = np.nonzero(Bm.transpose(0, 2, 1))  # column-major within each block
-    K = np.repeat(np.arange(N), nc)
-    eye = np.tile(np.arange(nc), N)
-    cols = np.concatenate([k * m + j, K * m + n + eye, K * m + n + nc + eye])
-    rows = np.concatenate([k * nc + r, K * nc + eye, K * nc + eye])
-    vals = np.concatenate([Bm[k, r, j], np.ones(N * nc), -np.ones(N * nc)])
-    order = np.lexsort((rows, cols))
-    colind = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=N * m))])
-    return ca.DM(ca.Sparsity(N * nc, N * m, colind.tolist(), rows[order].tolist()), vals[order])
+    rows, cols = _block_pattern(mask)
+    block = _sparsity(nc, m, rows, cols)
+    eye = np.broadcast_to(np.eye(nc), (N, nc, nc))
+    full = np.concatenate([B, eye, -eye], axis=2)  # (N, nc, m)
+    return ca.diagcat(*([block] * N)), np.ascontiguousarray(full[:, rows, cols]).reshape(-1)
+
+
+def _qp_matrices(B, mask) -> ca.DM:
+    """:func:`_qp_blocks` as a DM (for IPOPT's batched problem)."""
+    sp, nz = _qp_blocks(B, mask)
+    return ca.DM(sp, nz.tolist())
+
+
+def _diagonal(diag: np.ndarray) -> tuple[ca.Sparsity, np.ndarray]:
+    """Pattern and nonzeros of a square matrix with ``diag`` on its diagonal, its zeros left out."""
+    nz = np.flatnonzero(diag)
+    return _sparsity(diag.size, diag.size, nz, nz), diag[nz]
 
 
 def _diagonal_dm(diag: np.ndarray) -> ca.DM:
-    """A square CSC matrix with ``diag`` on its diagonal, its zeros left out (CasADi DM)."""
-    nz = np.flatnonzero(diag)
-    colind = np.searchsorted(nz, np.arange(diag.size + 1))
-    return ca.DM(ca.Sparsity(diag.size, diag.size, colind.tolist(), nz.tolist()), diag[nz])
+    """:func:`_diagonal` as a DM."""
+    sp, nz = _diagonal(diag)
+    return ca.DM(sp, nz.tolist())
+
+
+def _call_buffered(solver: ca.Function, inputs: dict, n_x: int) -> tuple[np.ndarray, dict]:
+    """``solver(**inputs)['x']`` (``n_x`` values) and its stats, numpy memory passed straight to CasADi."""
+    buf, run = solver.buffer()
+    keep = []
+    for name, v in inputs.items():
+        v = np.ascontiguousarray(v, dtype=float).reshape(-1)
+        keep.append(v)
+        buf.set_arg(solver.index_in(name), memoryview(v))
+    x = np.zeros(n_x)
+    buf.set_res(solver.index_out("x"), memoryview(x))
+    run()
+    return x, buf.stats()
 
 
 def _solve_conic(B, tau, lb, ub, opts: SOOptions, plugin: str, batch: bool, progress=None):
@@ -187,15 +222,14 @@ def _solve_conic(B, tau, lb, ub, opts: SOOptions, plugin: str, batch: bool, prog
     lbz = np.concatenate([lb, np.zeros(2 * nc)])
     ubz = np.concatenate([ub, np.full(2 * nc, np.inf)])
     if batch:
-        Ad = _qp_matrices(B, mask, nc, n)
-        Hd = _diagonal_dm(np.tile(hk, N))
-        solver = ca.conic("so_qp", plugin, {"h": Hd.sparsity(), "a": Ad.sparsity()}, _conic_opts(plugin, opts))
-        sol = solver(h=Hd, a=Ad, g=np.tile(gk, N), lbx=np.tile(lbz, N), ubx=np.tile(ubz, N),
-                     lba=tau.reshape(-1), uba=tau.reshape(-1))
-        st = solver.stats()
+        Asp, a = _qp_blocks(B, mask)
+        Hsp, h = _diagonal(np.tile(hk, N))
+        solver = ca.conic("so_qp", plugin, {"h": Hsp, "a": Asp}, _conic_opts(plugin, opts))
+        x, st = _call_buffered(solver, {"h": h, "a": a, "g": np.tile(gk, N), "lbx": np.tile(lbz, N),
+                                        "ubx": np.tile(ubz, N), "lba": tau, "uba": tau}, N * m)
         if not st.get("success", True):
             raise SolverFailure(plugin, st.get("return_status"))
-        Z = np.asarray(sol["x"]).reshape(N, m)
+        Z = x.reshape(N, m)
         if progress is not None:
             progress("solve", N, N)
         return Z[:, :n], {"status": str(st.get("return_status", "")), "iterations": st.get("iter_count")}
