@@ -39,6 +39,7 @@ from footms.engine.muscle_curves import (
     ThelenParameters,
     muscle_parameters,
     rigid_tendon_active_force,
+    rigid_tendon_active_forces,
     thelen_active_force_length,
     thelen_dlceN,
     thelen_fv,
@@ -277,6 +278,24 @@ def test_thelen_length_curves_and_casadi():
     lMT = p.tendon_slack_length + p.optimal_fiber_length * math.cos(0.2)
     assert rigid_tendon_active_force(lMT, 0.0, p) == pytest.approx(500.0 * math.cos(0.2))
 
+
+
+def test_rigid_tendon_active_forces_many_muscles():
+    """Analytic strengths of three muscles at once, and the one-muscle function's numbers."""
+    ps = [ThelenParameters("a", 500.0, 0.1, 0.2, pennation_angle_at_optimal=0.2),
+          ThelenParameters("b", 800.0, 0.05, 0.3),  # no pennation
+          ThelenParameters("c", 300.0, 0.08, 0.25, pennation_angle_at_optimal=0.4, Af=0.3, Flen=1.8)]
+    at_opt = [p.tendon_slack_length + p.optimal_fiber_length * math.cos(p.pennation_angle_at_optimal) for p in ps]
+    L = np.array([at_opt, [0.2, 0.3, 0.25], np.array(at_opt) * 1.1])  # optimal fibres; at the tendon slack length (no fibre)
+    V = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.1, -0.2, 0.3]])
+    F = rigid_tendon_active_forces(L, V, ps, 1.0)
+    np.testing.assert_allclose(F[0], [500.0 * math.cos(0.2), 800.0, 300.0 * math.cos(0.4)], rtol=1e-12)
+    assert F[1, 0] == 0.0 and F[1, 2] == 0.0  # fibre not longer than its minimum
+    for a in (1.0, 0.3, 0.001):  # the same numbers as muscle by muscle, activation clamped the same
+        want = np.column_stack([rigid_tendon_active_force(L[:, i], V[:, i], p, a) for i, p in enumerate(ps)])
+        np.testing.assert_array_equal(rigid_tendon_active_forces(L, V, ps, a), want)
+    with pytest.raises(ValueError, match="shape"):
+        rigid_tendon_active_forces(L[:, :2], V[:, :2], ps)
 
 def test_other_muscle_types_not_implemented(model):
     m = model.muscles["soleus_r"]

@@ -79,7 +79,7 @@ from footms.model import Model
 
 from footms.analyses.inverse_dynamics import ExternalLoadData, external_load_arrays, tree_order
 from footms.analyses.motion import frame_window, opensim_motion_type, prepare_motion, read_motion
-from footms.engine.muscle_curves import ThelenParameters, muscle_parameters, rigid_tendon_active_force
+from footms.engine.muscle_curves import ThelenParameters, muscle_parameters, rigid_tendon_active_forces
 from footms.analyses.signal import NaturalSpline
 from footms.engine.actuators import actuator_generalized_forces
 from footms.engine.so_solvers import SolverFailure, solve_frames
@@ -468,15 +468,11 @@ def _model_actuators(model: Model) -> list[Actuator]:
 
 def lower_leg_muscles(model: Model, side: str = "r") -> list[str]:
     """Muscles of one side crossing the ankle or subtalar joint (the lower-leg muscles), model order."""
-    coords = [c for c in model.coordinate_names
-              if c.endswith(f"_{side}") and any(k in c for k in ("ankle", "subtalar"))]
-    out: list[str] = []
-    for c in coords:
-        for m in model.muscles_crossing(c):
-            if m not in out:
-                out.append(m)
-    order = list(model.muscles)
-    return sorted(out, key=order.index)
+    coords = {c for c in model.coordinate_names
+              if c.endswith(f"_{side}") and any(k in c for k in ("ankle", "subtalar"))}
+    if not coords:
+        return []
+    return [m for m in model.muscles if not coords.isdisjoint(model.coordinates_crossed(m))]
 
 
 # ------------------------------------------------------------------ the analysis
@@ -690,8 +686,7 @@ def static_optimization(
         L, MA = km.evaluate_many(f, kin.q)
         MA = MA.reshape(N, nm, len(coords))
         vMT = -np.einsum("nmq,nq->nm", MA, kin.u)
-        strength = np.column_stack([rigid_tendon_active_force(L[:, i], vMT[:, i], params[i], 1.0)
-                                    for i in range(nm)])
+        strength = rigid_tendon_active_forces(L, vMT, params, 1.0)
     else:
         MA = np.zeros((N, 0, len(coords)))
         strength = np.zeros((N, 0))

@@ -59,6 +59,7 @@ __all__ = [
     "fixed_width_fiber_length",
     "fixed_width_pennation_angle",
     "rigid_tendon_active_force",
+    "rigid_tendon_active_forces",
     "rigid_tendon_state",
 ]
 
@@ -316,3 +317,52 @@ def rigid_tendon_active_force(lMT, vMT, p: ThelenParameters, activation=1.0):
     cos = ca.cos if sym else np.cos
     force = p.max_isometric_force * a * fal * fv * cos(phi)
     return _where(lm > lmin, force, 0.0 * force, sym)
+
+
+def rigid_tendon_active_forces(lMT: np.ndarray, vMT: np.ndarray, params, activation=1.0) -> np.ndarray:
+    """:func:`rigid_tendon_active_force` of many muscles at once (NumPy), the same numbers.
+
+    Parameters
+    ----------
+    lMT : (N, m) float
+        Muscle-tendon (path) lengths, m, one column per muscle.
+    vMT : (N, m) float
+        Path lengthening speeds, m/s.
+    params : sequence of m ThelenParameters
+    activation : float or (m,) or (N, m) float
+        Clamped to ``[minimum_activation, 1]`` per muscle.
+
+    Returns
+    -------
+    (N, m) float
+        Active fibre force along the tendon, N (0 where the fibre is not
+        longer than its minimum).
+    """
+    params = list(params)
+    lMT = np.asarray(lMT, dtype=float)
+    vMT = np.asarray(vMT, dtype=float)
+    if lMT.ndim != 2 or lMT.shape != vMT.shape or lMT.shape[1] != len(params):
+        raise ValueError(f"expected lMT and vMT of shape (N, {len(params)}), got {lMT.shape} and {vMT.shape}")
+
+    def col(get) -> np.ndarray:
+        return np.array([get(p) for p in params], dtype=float)
+
+    lopt = col(lambda p: p.optimal_fiber_length)
+    h = col(lambda p: p.parallelogram_height)
+    lmin = col(lambda p: p.minimum_fiber_length)
+    a = np.clip(activation, col(lambda p: p.minimum_activation), 1.0)
+    # fibre length and pennation of the fixed-width model (fixed_width_fiber_length, _pennation_angle)
+    at = lMT - col(lambda p: p.tendon_slack_length)
+    lm = np.where(at >= col(lambda p: p.minimum_fiber_length_along_tendon), np.sqrt(h * h + at * at),
+                  lmin + 0.0 * at)
+    max_pen = col(lambda p: p.maximum_pennation_angle)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sin = h / lm
+        ok = (lm > lmin) & (sin < col(lambda p: math.sin(p.maximum_pennation_angle)))
+        phi = np.where(ok, np.arcsin(np.clip(sin, -1.0, 1.0)), max_pen)
+    phi = np.where(col(lambda p: p.pennation_angle_at_optimal) <= 2.220446049250313e-16, 0.0 * lm, phi)
+    vN = vMT * np.cos(phi) / (lopt * col(lambda p: p.max_contraction_velocity))
+    fal = thelen_active_force_length(np.maximum(lm, lmin) / lopt, col(lambda p: p.KshapeActive))
+    fv = thelen_fv(vN, a, col(lambda p: p.Af), col(lambda p: p.Flen), col(lambda p: p.fv_linear_extrap_threshold))
+    force = col(lambda p: p.max_isometric_force) * a * fal * fv * np.cos(phi)
+    return np.where(lm > lmin, force, 0.0 * force)
