@@ -199,6 +199,16 @@ def test_native_code_compiled_once_and_reused(model_path, tmp_path):
     for k in ("L", "MA", "tau"):  # the same graph evaluated in C
         np.testing.assert_allclose(first[k], vm[k], rtol=1e-12, atol=1e-12, err_msg=k)
     _same(first, second)
+    # each entry points to its library (found without reading the entry); a damaged pointer is
+    # detected, the library found from the entry instead and the pointer written again
+    pointers = sorted((cache / "functions").glob("*.native"))
+    assert len(pointers) == len(libs)
+    pointers[0].write_bytes(pointers[0].read_bytes()[:-3])
+    again = _run(model_path, cache, native="sync")
+    assert again["stats"]["corrupt"] == 1 and again["stats"]["compiled"] == 0
+    assert again["stats"]["native_loaded"] == len(libs) and again["native"]
+    assert len(list((cache / "functions").glob("*.native"))) == len(libs)
+    _same(first, again)
     # a damaged library is detected by its checksum, removed and compiled again
     data = bytearray(libs[0].read_bytes())
     data[len(data) // 3] ^= 0xFF

@@ -15,6 +15,11 @@ Two kinds of entry, both in :func:`cache_dir` (``$FOOTMS_CACHE_DIR``, else
     built with the system C compiler, loaded with ``casadi.external``),
     keyed by the SHA-256 of the serialized function, the CasADi version,
     the compiler and its version, the flags and the platform.
+``functions/<key>.<compiler key>.native``
+    Which library holds the native code of the function ``<key>`` for this
+    compiler and flags: a later process loads that library without reading
+    (and hashing) the serialized function, which for a muscle model's moment
+    arms is several megabytes.
 
 Every entry is written to a temporary file in the same folder and renamed
 into place (``os.replace``), so concurrent processes never see half a file,
@@ -113,11 +118,14 @@ def _field_names(t: type) -> Optional[tuple]:
 
 
 def _canonical(obj, out: list) -> None:
-    """Append a canonical text form of plain data (dataclasses, containers, numpy arrays) to ``out``."""
+    """Append a canonical text form of plain data (dataclasses, containers, numpy arrays) to ``out``.
+
+    Each scalar is its type name and ``repr`` (``\x01`` between them; ``repr`` writes no raw
+    control characters), each array its dtype, shape and bytes.
+    """
     t = type(obj)
-    if t in _SCALARS or isinstance(obj, np.generic):
-        out.append(t.__name__)
-        out.append(repr(obj))
+    if t in _SCALARS:
+        out.append(t.__name__ + "\x01" + repr(obj))
     elif t is list or t is tuple:
         out.append("[" if t is list else "(")
         for v in obj:
@@ -134,7 +142,9 @@ def _canonical(obj, out: list) -> None:
         out.append("}")
     elif t is np.ndarray:
         a = np.ascontiguousarray(obj)
-        out.append(f"A{a.dtype}{a.shape}{a.tobytes().hex()}")
+        out.append("A" + a.dtype.str + repr(a.shape) + a.tobytes().hex())
+    elif isinstance(obj, np.generic):
+        out.append(t.__name__ + "\x01" + repr(obj))
     elif t is set or t is frozenset:
         out.append("S")
         _canonical(sorted(obj, key=repr), out)
@@ -267,9 +277,14 @@ def cached_function(build: Callable[[], ca.Function], key: Sequence, *, native: 
     digest = model_digest(("function", _source_digest(), list(key)))
     path = cache_dir() / "functions" / f"{digest}.casadi"
     f = None
+    if native and (native_mode() if mode is None else mode) != "off":
+        fn = _native_from_pointer(path)
+        if fn is not None:  # native code known for this entry: no need to read the entry itself
+            STATS["loaded"] += 1
+            return fn
     payload = _read_entry(path)
     if payload is not None and native:
-        fn = _cached_native(payload, mode)
+        fn = _cached_native(payload, mode, path)
         if fn is not None:  # native code for this entry: no need to deserialize it (0.05-0.2 s)
             STATS["loaded"] += 1
             return fn
@@ -293,16 +308,58 @@ def cached_function(build: Callable[[], ca.Function], key: Sequence, *, native: 
     if native:
         fn = native_function(f, mode=mode, payload=payload)
         if fn is not None:
+            _write_pointer(path, _library_path(f.name(), payload, _compiler(), tuple(FLAGS)))
             return fn
     return f
 
 
 # ---------------------------------------------------------------- native code
-def _cached_native(payload: bytes, mode: Optional[str]) -> Optional[ca.Function]:
+def _library_path(name: str, payload: bytes, cc: tuple[str, str], flags: Sequence[str]) -> Path:
+    """Where the native library of a serialized function named ``name`` lives."""
+    return cache_dir() / "native" / f"{name}_{_native_key(payload, cc, flags)}.so"
+
+
+def _pointer_path(entry: Path) -> Optional[Path]:
+    """The pointer from ``entry`` to its native library for this compiler and flags (None: no compiler)."""
+    cc = _compiler()
+    if cc is None:
+        return None
+    return entry.with_name(f"{entry.stem}.{_native_key(b'', cc, tuple(FLAGS))[:16]}.native")
+
+
+def _write_pointer(entry: Path, lib: Path) -> None:
+    """Record (atomically) that ``lib`` holds the native code of ``entry``; best effort."""
+    pointer = _pointer_path(entry)
+    if pointer is None:
+        return
+    try:
+        _write_atomic(pointer, lib.name.encode())
+    except OSError:
+        pass
+
+
+def _native_from_pointer(entry: Path) -> Optional[ca.Function]:
+    """The native library the pointer of ``entry`` names, verified and loaded (None: no pointer or library)."""
+    pointer = _pointer_path(entry)
+    if pointer is None or not pointer.exists():
+        return None
+    text = _read_entry(pointer)
+    if text is None:
+        return None
+    name = text.decode()
+    lib = cache_dir() / "native" / name
+    if lib.parent != cache_dir() / "native" or not name.endswith(".so") or len(name) <= 36:
+        _discard(pointer)
+        return None
+    return _load_native(name[: -len("_.so") - 32], lib)
+
+
+def _cached_native(payload: bytes, mode: Optional[str], entry: Optional[Path] = None) -> Optional[ca.Function]:
     """The native library compiled earlier for this serialized function (None: none yet, or ``off``).
 
     Found by its key alone (the library is named ``<function name>_<key>.so``), so the function
-    need not be deserialized to learn its name.
+    need not be deserialized to learn its name. With ``entry``, a pointer from that entry to the
+    library is written for later processes (:func:`_native_from_pointer`).
     """
     if (native_mode() if mode is None else mode) == "off":
         return None
@@ -313,7 +370,10 @@ def _cached_native(payload: bytes, mode: Optional[str]) -> Optional[ca.Function]
     found = sorted((cache_dir() / "native").glob(f"*_{key}.so"))
     if len(found) != 1:
         return None
-    return _load_native(found[0].name[: -len(f"_{key}.so")], found[0])
+    fn = _load_native(found[0].name[: -len(f"_{key}.so")], found[0])
+    if fn is not None and entry is not None:
+        _write_pointer(entry, found[0])
+    return fn
 
 
 def native_function(f: ca.Function, mode: Optional[str] = None, flags: Sequence[str] = FLAGS,
@@ -341,7 +401,7 @@ def native_function(f: ca.Function, mode: Optional[str] = None, flags: Sequence[
     if payload is None:
         payload = f.serialize().encode("latin-1")
     key_flags = (*flags, "+jacobian") if jacobian else tuple(flags)
-    lib = cache_dir() / "native" / f"{f.name()}_{_native_key(payload, cc, key_flags)}.so"
+    lib = _library_path(f.name(), payload, cc, key_flags)
     fn = _load_native(f.name(), lib, options)
     if fn is not None:
         return fn
