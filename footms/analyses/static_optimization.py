@@ -111,6 +111,7 @@ __all__ = [
     "static_optimization",
     "solve_frames",
     "lower_leg_muscles",
+    "lower_leg_muscles_by_side",
     "plot_activations",
 ]
 
@@ -468,11 +469,22 @@ def _model_actuators(model: Model) -> list[Actuator]:
 
 def lower_leg_muscles(model: Model, side: str = "r") -> list[str]:
     """Muscles of one side crossing the ankle or subtalar joint (the lower-leg muscles), model order."""
-    coords = {c for c in model.coordinate_names
-              if c.endswith(f"_{side}") and any(k in c for k in ("ankle", "subtalar"))}
-    if not coords:
-        return []
-    return [m for m in model.muscles if not coords.isdisjoint(model.coordinates_crossed(m))]
+    return lower_leg_muscles_by_side(model, (side,))[side]
+
+
+def lower_leg_muscles_by_side(model: Model, sides: Sequence[str] = ("r", "l")) -> dict[str, list[str]]:
+    """:func:`lower_leg_muscles` of each side, each muscle's path walked once."""
+    coords = {s: {c for c in model.coordinate_names
+                  if c.endswith(f"_{s}") and any(k in c for k in ("ankle", "subtalar"))} for s in sides}
+    out: dict[str, list[str]] = {s: [] for s in sides}
+    if not any(coords.values()):
+        return out
+    for m in model.muscles:
+        crossed = model.coordinates_crossed(m)
+        for s in sides:
+            if not coords[s].isdisjoint(crossed):
+                out[s].append(m)
+    return out
 
 
 # ------------------------------------------------------------------ the analysis
@@ -735,7 +747,7 @@ def static_optimization(
         coordinates=free, coordinate_units=units, locked=locked,
         required=req, achieved=achieved, infeasible=infeasible,
         external_labels=ext_labels, external_values=ext_values,
-        lower_leg={s: lower_leg_muscles(model, s) for s in ("r", "l")},
+        lower_leg=lower_leg_muscles_by_side(model, ("r", "l")),
         timings=timings, solver=info["solver"], options=opts,
         source={"model": str(model.source or model.name),
                 "motion": str(table.source or "table"),
