@@ -210,6 +210,22 @@ def test_truncated_and_bad_rows(tmp_path: Path) -> None:
     with pytest.raises(FootmsInputError, match=r"line 5: value 'foo' in column 'b'"):
         read_storage(p)
 
+    # an empty cell and one value too many in the same row is not read as a shifted full row
+    p.write_text("x\ninDegrees=no\nendheader\ntime\ta\tb\n0\t1\t2\n0.1\t\t3\t4\n")
+    with pytest.raises(FootmsInputError, match=r"line 6: row too long: 4 values for 3"):
+        read_storage(p)
+
+
+def test_empty_cells_and_c_library_nan_spellings(tmp_path: Path) -> None:
+    """Empty tab cells are NaN in place; -nan(ind) / 1.#INF (MSVC's printf) are NaN / inf."""
+    p = tmp_path / "cells.sto"
+    p.write_text("x\nendheader\ntime\ta\tb\tc\n0\t\t2\t3\n0.1\t-nan(ind)\t-1.#INF\t1.#INF\n"
+                 "0.2 4 5 6\n")
+    d = read_storage(p).data
+    assert d.shape == (3, 4) and math.isnan(d[0, 1]) and d[0, 2:].tolist() == [2.0, 3.0]
+    assert math.isnan(d[1, 1]) and d[1, 2:].tolist() == [-math.inf, math.inf]
+    assert d[2].tolist() == [0.2, 4.0, 5.0, 6.0]
+
 
 def test_write_checks(tmp_path: Path) -> None:
     t = Table(columns=["q", "time"], data=np.zeros((2, 2)), in_degrees=False)

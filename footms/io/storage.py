@@ -28,6 +28,7 @@ import difflib
 
 import math
 import os
+import re
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -201,6 +202,91 @@ def _to_float(tok: str) -> float:
         raise
 
 
+#: an empty cell between tabs, or at a line's start: the fast parse (whitespace-separated) would
+#: shift the row's values, so such files take the careful one
+_EMPTY_CELL = re.compile(r"\t[ ]*\t|^[ ]*\t", re.MULTILINE)
+
+
+def _parse_numbers(rows: list[str], ncol: int) -> np.ndarray | None:
+    """The data rows as numbers by numpy's parser, or None where the careful parse is needed.
+
+    Parameters
+    ----------
+    rows : list of str
+        The lines after the column labels (blank lines allowed).
+    ncol : int
+        The number of column labels.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        Shape (n_rows, ncol), the values exactly as :func:`_parse_rows` gives them; None when a
+        row has an empty cell, a count other than ``ncol`` or a token numpy does not read (a
+        C-library NaN spelling, a non-number), which :func:`_parse_rows` then handles or reports.
+    """
+    if any(_EMPTY_CELL.search(r) for r in rows if "\t" in r):
+        return None
+    if not any(r.strip() for r in rows):
+        return np.empty((0, ncol))
+    try:
+        data = np.loadtxt(rows, dtype=float, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if data.shape[1:] != (ncol,) and data.size:
+        return None
+    return data.reshape(-1, ncol)
+
+
+def _parse_rows(path: Path, lines: list[str], idx: int, columns: list[str]) -> np.ndarray:
+    """The data rows after the label line ``idx``, cell by cell, with a message naming any bad one.
+
+    Parameters
+    ----------
+    path : Path
+        The file (for messages).
+    lines : list of str
+        All its lines.
+    idx : int
+        Index of the column-label line.
+    columns : list of str
+        The column labels (ncol of them).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_rows, ncol); an empty cell is NaN.
+
+    Raises
+    ------
+    FootmsInputError
+        A truncated or too long row, or a value that is not a number (file, line, column, fix).
+    """
+    ncol = len(columns)
+    rows: list[list[float]] = []
+    for j in range(idx + 1, len(lines)):
+        ln = lines[j]
+        if not ln.strip():
+            continue
+        cells = _split(ln)
+        if len(cells) > ncol and not any(cells[ncol:]):
+            cells = cells[:ncol]
+        if len(cells) != ncol:
+            kind = "truncated row" if len(cells) < ncol else "row too long"
+            raise FootmsInputError(
+                f"{path}, line {j + 1}: {kind}: {len(cells)} values for {ncol} column "
+                "labels; fix the row or the label line (re-export if the file was cut off)"
+            )
+        try:
+            rows.append([_to_float(c) if c else math.nan for c in cells])
+        except ValueError:
+            bad = next(k for k, c in enumerate(cells) if c and not _is_float(c))
+            raise FootmsInputError(
+                f"{path}, line {j + 1}: value {cells[bad]!r} in column {columns[bad]!r} is "
+                "not a number"
+            ) from None
+    return np.asarray(rows, dtype=float).reshape(len(rows), ncol)
+
+
 def read_storage(path: str | os.PathLike[str]) -> Table:
     """Read an OpenSim .mot or .sto file.
 
@@ -268,29 +354,9 @@ def read_storage(path: str | os.PathLike[str]) -> Table:
     if not columns:
         raise FootmsInputError(f"{path}, line {idx + 1}: empty column-label line")
     ncol = len(columns)
-    rows: list[list[float]] = []
-    for j in range(idx + 1, len(lines)):
-        ln = lines[j]
-        if not ln.strip():
-            continue
-        cells = _split(ln)
-        if len(cells) > ncol and not any(cells[ncol:]):
-            cells = cells[:ncol]
-        if len(cells) != ncol:
-            kind = "truncated row" if len(cells) < ncol else "row too long"
-            raise FootmsInputError(
-                f"{path}, line {j + 1}: {kind}: {len(cells)} values for {ncol} column "
-                "labels; fix the row or the label line (re-export if the file was cut off)"
-            )
-        try:
-            rows.append([_to_float(c) if c else math.nan for c in cells])
-        except ValueError:
-            bad = next(k for k, c in enumerate(cells) if c and not _is_float(c))
-            raise FootmsInputError(
-                f"{path}, line {j + 1}: value {cells[bad]!r} in column {columns[bad]!r} is "
-                "not a number"
-            ) from None
-    data = np.asarray(rows, dtype=float).reshape(len(rows), ncol)
+    data = _parse_numbers(lines[idx + 1:], ncol)
+    if data is None:  # the careful parse, which names the line and the cell at fault
+        data = _parse_rows(path, lines, idx, columns)
     tcol = next((k for k, c in enumerate(columns) if c.lower() == "time"), None)
     if tcol is not None and data.shape[0] and not np.all(np.isfinite(data[:, tcol])):
         bad = int(np.flatnonzero(~np.isfinite(data[:, tcol]))[0])
