@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.interpolate
 
-from footms.util.bspline import InterpolatingSpline, NaturalCubic, interpolating_spline, solve_banded
+from footms.util.bspline import DENSE_MAX, InterpolatingSpline, NaturalCubic, interpolating_spline, solve_banded
 
 
 def _scipy_natural(x, y, m):
@@ -18,7 +18,7 @@ def _scipy_natural(x, y, m):
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4])
-@pytest.mark.parametrize("n", [9, 120])
+@pytest.mark.parametrize("n", [9, 120, 600])  # 600: past DENSE_MAX, the banded elimination
 def test_natural_splines_equal_scipys(m, n):
     rng = np.random.default_rng(10 * m + n)
     x = np.cumsum(rng.uniform(0.005, 0.03, n))
@@ -43,9 +43,10 @@ def test_natural_cubic_of_a_line_is_the_line():
     np.testing.assert_allclose(spl(t, 2), 0.0, atol=1e-12)
 
 
-def test_solve_banded_equals_dense_solve_with_pivoting():
+@pytest.mark.parametrize("n", [40, DENSE_MAX + 60])  # LAPACK's dense LU, then the banded elimination
+def test_solve_banded_equals_dense_solve_with_pivoting(n):
     rng = np.random.default_rng(3)
-    n, kl, ku = 40, 2, 3
+    kl, ku = 2, 3
     A = np.zeros((n, n))
     for i in range(n):
         for j in range(max(0, i - kl), min(n, i + ku + 1)):

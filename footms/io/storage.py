@@ -224,7 +224,9 @@ def _parse_numbers(rows: list[str], ncol: int) -> np.ndarray | None:
         row has an empty cell, a count other than ``ncol`` or a token numpy does not read (a
         C-library NaN spelling, a non-number), which :func:`_parse_rows` then handles or reports.
     """
-    if any(_EMPTY_CELL.search(r) for r in rows if "\t" in r):
+    block = "\n".join(rows)
+    if "\t" in block and ("\t\t" in block or "\n\t" in block or block.startswith("\t")
+                          or (" \t" in block and _EMPTY_CELL.search(block))):
         return None
     if not any(r.strip() for r in rows):
         return np.empty((0, ncol))

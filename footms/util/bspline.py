@@ -13,7 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["InterpolatingSpline", "NaturalCubic", "interpolating_spline", "solve_banded"]
+__all__ = ["DENSE_MAX", "InterpolatingSpline", "NaturalCubic", "interpolating_spline", "solve_banded"]
+
+#: systems up to this size are solved densely (a few MFLOP: faster than the banded elimination's
+#: Python loop over rows); larger ones by the banded elimination (memory and time linear in n)
+DENSE_MAX = 400
 
 
 def solve_banded(rows: np.ndarray, first: np.ndarray, b: np.ndarray, kl: int, ku: int) -> np.ndarray:
@@ -40,6 +44,14 @@ def solve_banded(rows: np.ndarray, first: np.ndarray, b: np.ndarray, kl: int, ku
     b = np.array(b, dtype=float, copy=True)
     shape = b.shape
     rhs = b.reshape(n, -1)
+    if n <= DENSE_MAX:  # LAPACK's dense LU (partial pivoting) beats the banded loop in Python here
+        cols = first[:, None] + np.arange(rows.shape[1])[None, :]
+        ok = rows != 0.0
+        if np.any(ok & ((cols < np.arange(n)[:, None] - kl) | (cols > np.arange(n)[:, None] + ku))):
+            raise ValueError("a non-zero lies outside the bandwidths")
+        a = np.zeros((n, n))
+        a[np.broadcast_to(np.arange(n)[:, None], rows.shape)[ok], cols[ok]] = rows[ok]
+        return np.linalg.solve(a, rhs).reshape(shape)
     span = kl + ku + 1  # a row in the window: columns j .. j + kl + ku
     dense = np.zeros((n + kl + 1, span))  # row i over columns i - kl .. i + ku (rows past n: zero)
     pos = first[:, None] + np.arange(rows.shape[1])[None, :] - np.arange(n)[:, None] + kl
