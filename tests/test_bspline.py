@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.interpolate
 
-from footms.util.bspline import DENSE_MAX, InterpolatingSpline, NaturalCubic, interpolating_spline, solve_banded
+from footms.util.bspline import BLOCK_ROWS, InterpolatingSpline, NaturalCubic, interpolating_spline, solve_banded
 
 
 def _scipy_natural(x, y, m):
@@ -18,7 +18,7 @@ def _scipy_natural(x, y, m):
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4])
-@pytest.mark.parametrize("n", [9, 120, 600])  # 600: past DENSE_MAX, the banded elimination
+@pytest.mark.parametrize("n", [9, 120, 600])
 def test_natural_splines_equal_scipys(m, n):
     rng = np.random.default_rng(10 * m + n)
     x = np.cumsum(rng.uniform(0.005, 0.03, n))
@@ -43,8 +43,11 @@ def test_natural_cubic_of_a_line_is_the_line():
     np.testing.assert_allclose(spl(t, 2), 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("n", [40, DENSE_MAX + 60])  # LAPACK's dense LU, then the banded elimination
-def test_solve_banded_equals_dense_solve_with_pivoting(n):
+@pytest.mark.parametrize("n, singular_block", [(7, False), (40, False), (5 * BLOCK_ROWS + 3, False),
+                                               (5 * BLOCK_ROWS + 3, True)])
+def test_solve_banded_equals_dense_solve_with_pivoting(n, singular_block):
+    """Blocks of BLOCK_ROWS rows; with a singular diagonal block (the matrix is not singular) the
+    elimination with pivoting across blocks."""
     rng = np.random.default_rng(3)
     kl, ku = 2, 3
     A = np.zeros((n, n))
@@ -52,6 +55,10 @@ def test_solve_banded_equals_dense_solve_with_pivoting(n):
         for j in range(max(0, i - kl), min(n, i + ku + 1)):
             A[i, j] = rng.normal()
     A[0, 0] = 0.0  # needs a row swap
+    if singular_block:  # a row of the first diagonal block is zero; the row keeps its upper-band entries
+        r = BLOCK_ROWS - 1
+        A[r, r - kl: r + 1] = 0.0
+        assert np.linalg.matrix_rank(A[:BLOCK_ROWS, :BLOCK_ROWS]) < BLOCK_ROWS
     b = rng.normal(size=(n, 2))
     first = np.clip(np.arange(n) - kl, 0, None)
     rows = np.array([np.pad(A[i, first[i]: first[i] + kl + ku + 1], (0, max(0, first[i] + kl + ku + 1 - n)))

@@ -4,7 +4,8 @@
 bc_type=(cond, cond))`` builds with ``cond`` the zero derivatives of orders ``m .. 2m-2`` at both
 ends (a natural spline: OpenSim's GCVSpline with zero error variance, the natural cubic for
 ``m = 2``): the same knots (the data points, the end ones repeated ``k + 1`` times), the same
-collocation equations, solved by a banded LU with partial pivoting (:func:`solve_banded`), and
+collocation equations, solved as a block-tridiagonal system checked by its residual, else by a
+banded LU with partial pivoting (:func:`solve_banded`), and
 evaluated by de Boor's algorithm, derivatives through the derivative's B-spline coefficients.
 :class:`NaturalCubic` is the same spline for ``m = 2`` from the classic tridiagonal system of the
 second derivatives (cheaper for the long force-plate records); :func:`interpolating_spline` picks.
@@ -13,15 +14,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DENSE_MAX", "InterpolatingSpline", "NaturalCubic", "interpolating_spline", "solve_banded"]
+__all__ = ["BLOCK_ROWS", "InterpolatingSpline", "NaturalCubic", "interpolating_spline", "solve_banded"]
 
-#: systems up to this size are solved densely (a few MFLOP: faster than the banded elimination's
-#: Python loop over rows); larger ones by the banded elimination (memory and time linear in n)
-DENSE_MAX = 400
+#: rows per block of the block-tridiagonal solve (a multiple of the bandwidth): a few LAPACK calls
+#: on small dense blocks instead of a Python step per row
+BLOCK_ROWS = 48
 
 
 def solve_banded(rows: np.ndarray, first: np.ndarray, b: np.ndarray, kl: int, ku: int) -> np.ndarray:
-    """Solve ``A x = b`` for a banded ``A`` by Gaussian elimination with partial pivoting.
+    """Solve ``A x = b`` for a banded ``A``.
+
+    First as a block-tridiagonal system (dense LAPACK solves on blocks of :data:`BLOCK_ROWS` rows),
+    kept when its residual is at round-off level; otherwise by Gaussian elimination with partial
+    pivoting along the band (a Python step per row).
 
     Parameters
     ----------
@@ -44,14 +49,13 @@ def solve_banded(rows: np.ndarray, first: np.ndarray, b: np.ndarray, kl: int, ku
     b = np.array(b, dtype=float, copy=True)
     shape = b.shape
     rhs = b.reshape(n, -1)
-    if n <= DENSE_MAX:  # LAPACK's dense LU (partial pivoting) beats the banded loop in Python here
-        cols = first[:, None] + np.arange(rows.shape[1])[None, :]
-        ok = rows != 0.0
-        if np.any(ok & ((cols < np.arange(n)[:, None] - kl) | (cols > np.arange(n)[:, None] + ku))):
-            raise ValueError("a non-zero lies outside the bandwidths")
-        a = np.zeros((n, n))
-        a[np.broadcast_to(np.arange(n)[:, None], rows.shape)[ok], cols[ok]] = rows[ok]
-        return np.linalg.solve(a, rhs).reshape(shape)
+    cols = first[:, None] + np.arange(rows.shape[1])[None, :]
+    ok = rows != 0.0
+    if np.any(ok & ((cols < np.arange(n)[:, None] - kl) | (cols > np.arange(n)[:, None] + ku))):
+        raise ValueError("a non-zero lies outside the bandwidths")
+    x = _block_tridiagonal(rows, cols, ok, rhs, max(kl, ku, 1))
+    if x is not None:
+        return x.reshape(shape)
     span = kl + ku + 1  # a row in the window: columns j .. j + kl + ku
     dense = np.zeros((n + kl + 1, span))  # row i over columns i - kl .. i + ku (rows past n: zero)
     pos = first[:, None] + np.arange(rows.shape[1])[None, :] - np.arange(n)[:, None] + kl
@@ -91,6 +95,74 @@ def solve_banded(rows: np.ndarray, first: np.ndarray, b: np.ndarray, kl: int, ku
         u = upper[j]
         x[j] = (y[j] - u[1:] @ x[j + 1: j + span]) / u[0]
     return x[:n].reshape(shape)
+
+
+def _block_tridiagonal(rows: np.ndarray, cols: np.ndarray, ok: np.ndarray, rhs: np.ndarray,
+                       band: int) -> np.ndarray | None:
+    """Block-tridiagonal (block Thomas) solve of the banded system, or None where it is not safe.
+
+    The rows are cut into blocks of ``s`` (a multiple of ``band``, at most :data:`BLOCK_ROWS`), so
+    the matrix is block tridiagonal; each step is one dense LAPACK solve with partial pivoting inside
+    its diagonal block. Pivoting does not cross blocks, so the result is kept only when the residual
+    is at round-off level (per right-hand side, ``max |A x - b|`` at most 1e-12 of ``max (|A| |x| +
+    |b|)``, a normwise backward error); None otherwise (a
+    singular diagonal block included), and the caller eliminates with full partial pivoting.
+
+    Parameters
+    ----------
+    rows, cols, ok : arrays (n, w)
+        The non-zeros of row ``i`` (``rows[i, j]`` at column ``cols[i, j]``; ``ok`` where non-zero).
+    rhs : array (n, r)
+    band : int
+        ``max(kl, ku)``.
+
+    Returns
+    -------
+    ndarray (n, r) or None
+    """
+    n, r = rhs.shape
+    s = max(band, (BLOCK_ROWS // band) * band)
+    nb = -(-n // s)
+    N = nb * s
+    # strip[i] = block row i over the block columns i-1, i, i+1 (3s columns); padding rows are the identity
+    strip = np.zeros((nb, s, 3 * s))
+    ri = np.broadcast_to(np.arange(n)[:, None], rows.shape)[ok]
+    ci = cols[ok]
+    blk = ri // s
+    strip[blk, ri % s, ci - (blk - 1) * s] = rows[ok]
+    pad = np.arange(n, N)
+    strip[pad // s, pad % s, s + pad % s] = 1.0
+    b = np.zeros((N, r))
+    b[:n] = rhs
+    b = b.reshape(nb, s, r)
+    C = np.zeros((nb, s, s))
+    d = np.zeros((nb, s, r))
+    try:
+        for i in range(nb):
+            D, U = strip[i, :, s:2 * s], strip[i, :, 2 * s:]
+            bi = b[i]
+            if i:
+                L = strip[i, :, :s]
+                D = D - L @ C[i - 1]
+                bi = bi - L @ d[i - 1]
+            sol = np.linalg.solve(D, np.hstack([U, bi]))
+            C[i], d[i] = sol[:, :s], sol[:, s:]
+    except np.linalg.LinAlgError:
+        return None
+    x = np.zeros((nb, s, r))
+    x[-1] = d[-1]
+    for i in range(nb - 2, -1, -1):
+        x[i] = d[i] - C[i] @ x[i + 1]
+    x = x.reshape(N, r)[:n]
+    if not np.all(np.isfinite(x)):
+        return None
+    xa = x[np.where(ok, cols, 0)]  # (n, w, r)
+    w = np.where(ok, rows, 0.0)[:, :, None]
+    res = np.abs((w * xa).sum(axis=1) - rhs)
+    scale = (np.abs(w) * np.abs(xa)).sum(axis=1) + np.abs(rhs)
+    if np.any(res.max(axis=0) > 1e-12 * scale.max(axis=0)):  # normwise, per right-hand side
+        return None
+    return x
 
 
 def _interval(t: np.ndarray, k: int, n: int, x: np.ndarray) -> np.ndarray:
