@@ -63,6 +63,33 @@ def test_opensim_lowpass_iir_gain():
     assert _steady_gain(opensim_lowpass_iir(x, dt, fc), x) == pytest.approx(0.5, abs=2e-3)
 
 
+
+def _signal_lowpass_iir_loop(x, dt, cutoff):
+    """OpenSim's Signal::LowpassIIR written out as its sample-by-sample loop (the reference)."""
+    n = x.shape[0]
+    fc = cutoff if cutoff < 0.5 / dt else 0.49 / dt
+    wa = np.tan(np.pi * fc * dt)
+    wa2, wa3 = wa * wa, wa ** 3
+    den = (wa + 1.0) * (wa2 + wa + 1.0)
+    a = np.array([wa3, 3 * wa3, 3 * wa3, wa3]) / den
+    b = np.array([3 * wa3 + 2 * wa2 - 2 * wa - 3, 3 * wa3 - 2 * wa2 - 2 * wa + 3,
+                  (wa - 1) * (wa2 - wa + 1)]) / den
+
+    def one(sig):
+        out = sig.copy()
+        for i in range(3, n):
+            out[i] = a @ sig[i - np.arange(4)] - b @ out[i - 1 - np.arange(3)]
+        return out
+    return one(one(x)[::-1].copy())[::-1]
+
+
+@pytest.mark.parametrize("dt, fc, n", [(0.01, 6.0, 400), (0.0005, 6.0, 3000), (0.01, 60.0, 50), (0.01, 6.0, 5)])
+def test_opensim_lowpass_iir_equals_the_sample_loop(dt, fc, n):
+    """The block-wise recurrences give OpenSim's loop: 100 Hz, 2 kHz (poles near 1), above Nyquist."""
+    x = np.cumsum(np.random.default_rng(n).normal(size=(n, 3)), axis=0) + 50.0
+    ref = np.column_stack([_signal_lowpass_iir_loop(x[:, j], dt, fc) for j in range(3)])
+    np.testing.assert_allclose(opensim_lowpass_iir(x, dt, fc), ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
 def test_opensim_pad_reflects_and_negates():
     x = np.array([1.0, 2.0, 4.0, 7.0, 11.0])
     p = opensim_pad(x, 2)

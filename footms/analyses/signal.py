@@ -30,6 +30,7 @@ import scipy.signal
 
 from footms.io.errors import FootmsSettingError
 from footms.util.bspline import interpolating_spline
+from footms.util.recurrence import linear_recurrence
 from footms.util.gates import check_cutoff
 
 __all__ = [
@@ -159,11 +160,20 @@ def opensim_lowpass_iir(x, dt: float, cutoff: float) -> np.ndarray:
     b2 = (3 * wa3 - 2 * wa2 - 2 * wa + 3) / denom
     b3 = (wa - 1) * (wa2 - wa + 1) / denom
 
+    # the recursion's poles: 1 + b1 q + b2 q^2 + b3 q^3 = (1 - p1 q)(1 - p2 q)(1 - p3 q), q the delay
+    p1, p2, p3 = np.roots([1.0, b1, b2, b3])
+
     def one_pass(sig: np.ndarray) -> np.ndarray:
-        out = sig.copy()
-        for i in range(3, n):
-            out[i] = (a[0] * sig[i] + a[1] * sig[i - 1] + a[2] * sig[i - 2] + a[3] * sig[i - 3]
-                      - b1 * out[i - 1] - b2 * out[i - 2] - b3 * out[i - 3])
+        """out[:3] = sig[:3]; out[i] = a . sig[i-3..i] - b . out[i-3..i-1] for i >= 3 (OpenSim's loop),
+        as three first-order recurrences: s1 = (1 - p2 q)(1 - p3 q) out, s2 = (1 - p3 q) out."""
+        flat = sig.reshape(n, -1)
+        u = a[0] * flat[3:] + a[1] * flat[2:-1] + a[2] * flat[1:-2] + a[3] * flat[:-3]
+        s1 = linear_recurrence(np.full(n - 2, p1), np.vstack(
+            [flat[2:3] - (p2 + p3) * flat[1:2] + p2 * p3 * flat[0:1], u]))           # rows 2..n-1
+        s2 = linear_recurrence(np.full(n - 1, p2), np.vstack([flat[1:2] - p3 * flat[0:1], s1]))  # 1..n-1
+        out = linear_recurrence(np.full(n, p3), np.vstack([flat[0:1], s2]))         # rows 0..n-1
+        out = out.real.reshape(sig.shape)
+        out[:3] = sig[:3]
         return out
 
     if n < 4:

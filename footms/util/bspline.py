@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from footms.util.recurrence import linear_recurrence
+
 __all__ = ["BLOCK_ROWS", "InterpolatingSpline", "NaturalCubic", "interpolating_spline", "solve_banded"]
 
 #: rows per block of the block-tridiagonal solve (a multiple of the bandwidth): a few LAPACK calls
@@ -276,38 +278,6 @@ class InterpolatingSpline:
         return out.reshape(x.shape + self.c.shape[1:])
 
 
-def _linear_recurrence(a: np.ndarray, b: np.ndarray, block: int = 32) -> np.ndarray:
-    """``y[0] = b[0]``, ``y[i] = a[i] y[i-1] + b[i]`` for (n,) ``a`` and (n, C) ``b``, in numpy.
-
-    Within blocks of ``block`` rows the solution from a zero start is ``P[i] cumsum(b[j] / P[j])``
-    (``P`` the running product of ``a`` in the block); the blocks' ends are then chained in a short
-    loop and each block adds ``P[i]`` times the value carried in. Products too small to divide by
-    (|a| tiny, e.g. nearly repeated abscissae) take the plain row-by-row loop instead.
-    """
-    n, C = b.shape
-    nb = -(-n // block)
-    pad = nb * block - n
-    aa = np.concatenate([a, np.ones(pad)]).reshape(nb, block).copy()
-    aa[:, 0] = 1.0  # the carried-in value enters through P[i] below
-    bb = np.concatenate([b, np.zeros((pad, C))]).reshape(nb, block, C)
-    P = np.cumprod(aa, axis=1)
-    if not np.all(np.isfinite(P)) or np.min(np.abs(P)) < 1e-200:
-        y = np.empty_like(b)
-        y[0] = b[0]
-        for i in range(1, n):
-            y[i] = a[i] * y[i - 1] + b[i]
-        return y
-    local = P[:, :, None] * np.cumsum(bb / P[:, :, None], axis=1)
-    first = np.concatenate([a, np.ones(pad)]).reshape(nb, block)[:, 0]  # a at each block's first row
-    carry = np.zeros((nb, C))  # y just before each block
-    y_prev = np.zeros(C)
-    for k in range(nb):
-        carry[k] = y_prev
-        y_prev = local[k, -1] + P[k, -1] * first[k] * y_prev
-    y = local + (P * first[:, None])[:, :, None] * carry[:, None, :]
-    return y.reshape(nb * block, C)[:n]
-
-
 class NaturalCubic:
     """The natural cubic spline through ``(x, y)`` (zero second derivative at both ends).
 
@@ -342,7 +312,7 @@ class NaturalCubic:
             diag = 2.0 * (h[:-1] + h[1:])
             n = N - 2
             # Thomas' algorithm as two first-order linear recurrences (forward elimination, back
-            # substitution), each solved block-wise in numpy (:func:`_linear_recurrence`)
+            # substitution), each solved block-wise in numpy (:func:`footms.util.recurrence.linear_recurrence`)
             lower = np.concatenate([[0.0], h[1:-1]])  # sub-diagonal of rows 1 .. n-1
             upper = h[1:-1]
             cp = np.zeros(n)
@@ -354,8 +324,8 @@ class NaturalCubic:
                 inv[i] = v
                 c_prev = ul[i] * v if i < n - 1 else 0.0
                 cp[i] = c_prev
-            dp = _linear_recurrence(-lower * inv, rhs * inv[:, None])
-            Mi = _linear_recurrence(-cp[::-1], dp[::-1])[::-1]
+            dp = linear_recurrence(-lower * inv, rhs * inv[:, None])
+            Mi = linear_recurrence(-cp[::-1], dp[::-1])[::-1]
             M[1:-1] = Mi
         self.x = x
         self._trail = trail
