@@ -169,6 +169,25 @@ def _interp_functions(time: np.ndarray, values: np.ndarray, at: np.ndarray) -> n
     return NaturalSpline(time, values, degree=3)(at)
 
 
+def _interpolate_loads(data: list, times: np.ndarray) -> list[np.ndarray]:
+    """Each force's (N, 9) force, point, torque at ``times``: :func:`_interp_functions` of its columns.
+
+    The columns of forces sampled at the same times go through one spline (the same numbers as a
+    spline per column, in one solve); a force without point or torque data has zeros there.
+    """
+    out = [np.zeros((times.shape[0], 9)) for _ in data]
+    groups: dict[bytes, list] = {}
+    for i, fd in enumerate(data):
+        t = np.ascontiguousarray(fd.time, dtype=float)
+        for lo, values in ((0, fd.force), (3, fd.point), (6, fd.torque)):
+            if values is not None:
+                groups.setdefault(t.tobytes(), [t, []])[1].append((i, lo, values))
+    for t, parts in groups.values():
+        at = _interp_functions(t, np.hstack([v for _, _, v in parts]), times)
+        for k, (i, lo, _) in enumerate(parts):
+            out[i][:, lo:lo + 3] = at[:, 3 * k: 3 * k + 3]
+    return out
+
 def external_load_arrays(model: Model, loads: ExternalLoads, times: np.ndarray,
                          data: Optional[Table] = None, *,
                          kinematics_source: Optional[str] = None,
@@ -226,6 +245,7 @@ def external_load_arrays(model: Model, loads: ExternalLoads, times: np.ndarray,
                 return tail
         return name
 
+    chosen = []  # (force, data, body, force frame, point frame)
     for f in loads.forces:
         if not f.enabled:
             continue
@@ -248,13 +268,8 @@ def external_load_arrays(model: Model, loads: ExternalLoads, times: np.ndarray,
         fframe = frame(body_name(f.force_expressed_in_body), "force_expressed_in_body")
         pframe = (frame(body_name(f.point_expressed_in_body), "point_expressed_in_body")
                   if fd.point is not None else None)
-        arr = np.zeros((times.shape[0], 9))
-        t = fd.time
-        arr[:, 0:3] = _interp_functions(t, fd.force, times)
-        if fd.point is not None:
-            arr[:, 3:6] = _interp_functions(t, fd.point, times)
-        if fd.torque is not None:
-            arr[:, 6:9] = _interp_functions(t, fd.torque, times)
+        chosen.append((f, fd, body, fframe, pframe))
+    for (f, fd, body, fframe, pframe), arr in zip(chosen, _interpolate_loads([c[1] for c in chosen], times)):
         if not np.all(np.isfinite(arr)):
             raise FootmsInputError(
                 f"{data_file}: the data of ExternalForce {f.name!r} have NaN/Inf values in "

@@ -119,6 +119,9 @@ def _canonical(obj, out: list) -> None:
         out.append(t.__name__)
         out.append(repr(obj))
     elif t is list or t is tuple:
+        if all(type(v) in _SCALARS for v in obj):  # repr tells int 1, float 1.0, str '1' and None apart
+            out.append(("L" if t is list else "T") + repr(obj))
+            return
         out.append("[" if t is list else "(")
         for v in obj:
             _canonical(v, out)
@@ -134,7 +137,7 @@ def _canonical(obj, out: list) -> None:
         out.append("}")
     elif t is np.ndarray:
         a = np.ascontiguousarray(obj)
-        out.append(f"A{a.dtype}{a.shape}{a.tobytes().hex()}")
+        out.append(f"A{a.dtype.str}{a.shape}{a.tobytes().hex()}")
     elif t is set or t is frozenset:
         out.append("S")
         _canonical(sorted(obj, key=repr), out)
@@ -144,8 +147,15 @@ def _canonical(obj, out: list) -> None:
             raise TypeError(f"cannot key the cache on a {t.__name__}")
         out.append("D" + t.__qualname__ + "(")
         for n in names:
-            out.append(n + "=")
-            _canonical(getattr(obj, n), out)
+            v = getattr(obj, n)
+            tv = type(v)
+            if tv in _SCALARS:  # inline: most fields are numbers and names
+                out.append(n + "=")
+                out.append(tv.__name__)
+                out.append(repr(v))
+            else:
+                out.append(n + "=")
+                _canonical(v, out)
         out.append(")")
 
 
