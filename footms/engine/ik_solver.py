@@ -39,8 +39,7 @@ def _solve_square(A: np.ndarray, b: np.ndarray) -> np.ndarray:
             return np.linalg.solve(A, b)
         except np.linalg.LinAlgError:
             return np.full(b.shape, np.nan)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _GUFUNC_SOLVE(A, b)
+    return _GUFUNC_SOLVE(A, b)  # the caller silences numpy's floating-point warnings (NaN: singular)
 
 
 class IKSolver:
@@ -355,60 +354,61 @@ class IKSolver:
         tol = self.step_tolerance
         converged, it = False, 0
         prev_size, rate = math.inf, 0.0
-        for it in range(1, self.max_iterations + 1):
-            A = H + mu * eye
-            g_use = g
-            if bounded:
-                active = ((qf <= lo) & (g > 0)) | ((qf >= hi) & (g < 0))
-                if active.any():
-                    A[active, :] = 0.0
-                    A[:, active] = 0.0
-                    A[active, active] = 1.0
-                    g_use = np.where(active, 0.0, g)
-            step = _solve_square(A, -g_use)  # A = J'J + mu I: positive definite
-            if not np.all(np.isfinite(step)):  # singular after all: least squares
-                step = np.linalg.lstsq(H + mu * eye, -g_use, rcond=None)[0]
-            step = step.ravel()
-            if bounded:
-                qf_new = np.clip(qf + step, lo, hi)
-                actual = qf_new - qf
-            else:
-                qf_new = qf + step
-                actual = step
-            size = float(np.abs(actual).max())
-            # Gauss-Newton converges linearly; the distance to the optimum is
-            # about size / (1 - rate), rate estimated from successive steps.
-            if size / (1.0 - rate) < tol and mu <= mu_small:
-                # The (nearly undamped) step is below tolerance: qf is
-                # converged; skip evaluating the negligible step.
-                converged = True
-                break
-            if full:
-                self._call(qf_new)
-            else:
-                q[free] = qf_new
-                self._call(q)
-            cost_new = float(self._cost[0])
-            if cost_new <= cost:
-                predicted = -(2.0 * (g @ actual) + actual @ H @ actual)
-                rho = (cost - cost_new) / predicted if predicted > 0 else 1.0
-                qf = qf_new
-                cost, g, H = self._reduced()
-                x_best = self._x.copy()
-                mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                nu = 2.0
-                if mu <= mu_small and math.isfinite(prev_size) and prev_size > 0:
-                    rate = min(size / prev_size, 0.95)
-                prev_size = size
-                if size * rate / (1.0 - rate) < tol and size < tol:
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a singular A gives NaN
+            for it in range(1, self.max_iterations + 1):
+                A = H + mu * eye
+                g_use = g
+                if bounded:
+                    active = ((qf <= lo) & (g > 0)) | ((qf >= hi) & (g < 0))
+                    if active.any():
+                        A[active, :] = 0.0
+                        A[:, active] = 0.0
+                        A[active, active] = 1.0
+                        g_use = np.where(active, 0.0, g)
+                step = _solve_square(A, -g_use)  # A = J'J + mu I: positive definite
+                if not math.isfinite(float(step @ step)):  # singular after all: least squares
+                    step = np.linalg.lstsq(H + mu * eye, -g_use, rcond=None)[0]
+                step = step.ravel()
+                if bounded:
+                    qf_new = np.clip(qf + step, lo, hi)
+                    actual = qf_new - qf
+                else:
+                    qf_new = qf + step
+                    actual = step
+                size = float(np.abs(actual).max())
+                # Gauss-Newton converges linearly; the distance to the optimum is
+                # about size / (1 - rate), rate estimated from successive steps.
+                if size / (1.0 - rate) < tol and mu <= mu_small:
+                    # The (nearly undamped) step is below tolerance: qf is
+                    # converged; skip evaluating the negligible step.
                     converged = True
                     break
-            else:
-                mu *= nu
-                nu *= 2.0
-                if size < 1e-3 * tol:  # no decrease possible at this resolution
-                    converged = True
-                    break
+                if full:
+                    self._call(qf_new)
+                else:
+                    q[free] = qf_new
+                    self._call(q)
+                cost_new = float(self._cost[0])
+                if cost_new <= cost:
+                    predicted = -(2.0 * (g @ actual) + actual @ H @ actual)
+                    rho = (cost - cost_new) / predicted if predicted > 0 else 1.0
+                    qf = qf_new
+                    cost, g, H = self._reduced()
+                    x_best = self._x.copy()
+                    mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                    nu = 2.0
+                    if mu <= mu_small and math.isfinite(prev_size) and prev_size > 0:
+                        rate = min(size / prev_size, 0.95)
+                    prev_size = size
+                    if size * rate / (1.0 - rate) < tol and size < tol:
+                        converged = True
+                        break
+                else:
+                    mu *= nu
+                    nu *= 2.0
+                    if size < 1e-3 * tol:  # no decrease possible at this resolution
+                        converged = True
+                        break
         if full:
             q = qf
         else:
