@@ -46,7 +46,7 @@ from footms.io.errors import FootmsInputError
 from footms.io.yaml_io import read_yaml
 from footms.io.setup_xml import parse_number
 from footms.io.atomic import atomic_write_text
-from xml.sax.saxutils import escape, quoteattr
+from footms.io.xml_text import escape, quoteattr
 
 __all__ = [
     "Actuator",

@@ -20,7 +20,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from xml.sax.saxutils import escape, quoteattr
+from footms.io.xml_text import escape, quoteattr
 
 import numpy as np
 

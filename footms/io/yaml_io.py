@@ -21,37 +21,50 @@ import yaml
 
 from footms.io.errors import FootmsInputError
 
-__all__ = ["StrictLoader", "DuplicateKeyError", "load_yaml_text", "read_yaml"]
+__all__ = ["DuplicateKeyError", "load_yaml_text", "read_yaml", "strict_loader"]
 
 
-class DuplicateKeyError(yaml.constructor.ConstructorError):
+class DuplicateKeyError(Exception):
     """A mapping gives one key twice (``key``, 1-based ``line`` and ``first_line``)."""
 
-    def __init__(self, key, line: int, first_line: int, mark):
+    def __init__(self, key, line: int, first_line: int):
         self.key, self.line, self.first_line = key, line, first_line
-        super().__init__(None, None, f"key {key!r} given twice (lines {first_line} and {line})", mark)
+        super().__init__(f"key {key!r} given twice (lines {first_line} and {line})")
 
 
-class StrictLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a key given twice in one mapping."""
+_LOADER: list = []
 
-    def construct_mapping(self, node, deep=False):
-        """The mapping of ``node``; a key given twice raises :class:`DuplicateKeyError` with its line."""
-        if isinstance(node, yaml.MappingNode):
-            seen: dict[Any, int] = {}
-            for key_node, _ in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    continue
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    first = seen.get(key)
-                except TypeError:  # an unhashable key: SafeLoader reports it
-                    continue
-                line = key_node.start_mark.line + 1
-                if first is not None:
-                    raise DuplicateKeyError(key, line, first, key_node.start_mark)
-                seen[key] = line
-        return super().construct_mapping(node, deep)
+
+def strict_loader() -> type:
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (:class:`DuplicateKeyError`).
+
+    Built at first use, so that importing this module does not import PyYAML (a command that
+    reads no YAML file, such as ``footms id -s setup.xml``, does not pay for it).
+    """
+    if not _LOADER:
+        class StrictLoader(yaml.SafeLoader):
+            """``yaml.SafeLoader`` that refuses a key given twice in one mapping."""
+
+            def construct_mapping(self, node, deep=False):
+                """The mapping of ``node``; a key given twice raises :class:`DuplicateKeyError`."""
+                if isinstance(node, yaml.MappingNode):
+                    seen: dict[Any, int] = {}
+                    for key_node, _ in node.value:
+                        if key_node.tag == "tag:yaml.org,2002:merge":
+                            continue
+                        key = self.construct_object(key_node, deep=True)
+                        try:
+                            first = seen.get(key)
+                        except TypeError:  # an unhashable key: SafeLoader reports it
+                            continue
+                        line = key_node.start_mark.line + 1
+                        if first is not None:
+                            raise DuplicateKeyError(key, line, first)
+                        seen[key] = line
+                return super().construct_mapping(node, deep)
+
+        _LOADER.append(StrictLoader)
+    return _LOADER[0]
 
 
 def load_yaml_text(text: str, source: object = "YAML") -> Any:
@@ -63,7 +76,7 @@ def load_yaml_text(text: str, source: object = "YAML") -> Any:
         A duplicate key (file, line and key) or any YAML syntax error.
     """
     try:
-        return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - StrictLoader is a SafeLoader
+        return yaml.load(text, Loader=strict_loader())  # noqa: S506 - a SafeLoader
     except DuplicateKeyError as exc:
         raise FootmsInputError(
             f"{source}:{exc.line}: key {exc.key!r} is given twice in one mapping (also at line "

@@ -16,10 +16,10 @@ from footms.analyses.trial_loads import lowpass_loads, read_trial_loads
 from footms.io.external_loads import read_external_loads
 from footms.io.storage import read_storage
 from footms.model import Model
-from footms.subject import WalkingTrial
 
 if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
     from footms.pipeline.context import StageContext
+    from footms.subject import WalkingTrial
 
 __all__ = ["pgrf_files", "grf_inputs", "stage_loads"]
 

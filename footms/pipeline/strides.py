@@ -21,12 +21,12 @@ from footms.io.errors import FootmsInputError
 from footms.io.external_loads import load_external_forces
 from footms.io.tables import write_table
 from footms.io.trials import load_trial, read_markers
-from footms.subject import WalkingTrial
 from footms.util.notices import dropped
 from footms.util.gait_events import MIN_CONTACT_S, cut_strides, foot_strikes, zeni_events
 
 if TYPE_CHECKING:  # annotations only: a command does not import the subject pipeline's context
     from footms.pipeline.context import StageContext
+    from footms.subject import WalkingTrial
 
 __all__ = ["walking_markers", "scanned_foot_strikes", "plate_strikes", "first_stride", "find_first_stride",
            "trial_stride_curve",

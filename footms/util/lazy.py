@@ -27,7 +27,7 @@ __all__ = ["HEAVY", "install", "is_loaded", "module"]
 #: matplotlib.colors load twice; figures bind pyplot with :func:`module` instead)
 HEAVY = ("pandas", "trimesh", "scipy.signal", "scipy.interpolate",
          "scipy.stats", "scipy.optimize", "scipy.spatial", "scipy.sparse", "scipy.sparse.csgraph", "scipy.io",
-         "scipy.integrate", "scipy.special", "scipy.linalg", "ezc3d", "h5py")
+         "scipy.integrate", "scipy.special", "scipy.linalg", "ezc3d", "h5py", "yaml")
 
 _lock = threading.RLock()
 
