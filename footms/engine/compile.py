@@ -118,15 +118,15 @@ def _field_names(t: type) -> Optional[tuple]:
 
 
 def _canonical(obj, out: list) -> None:
-    """Append a canonical text form of plain data (dataclasses, containers, numpy arrays) to ``out``.
-
-    Each scalar is its type name and ``repr`` (``\x01`` between them; ``repr`` writes no raw
-    control characters), each array its dtype, shape and bytes.
-    """
+    """Append a canonical text form of plain data (dataclasses, containers, numpy arrays) to ``out``."""
     t = type(obj)
-    if t in _SCALARS:
-        out.append(t.__name__ + "\x01" + repr(obj))
+    if t in _SCALARS or isinstance(obj, np.generic):
+        out.append(t.__name__)
+        out.append(repr(obj))
     elif t is list or t is tuple:
+        if all(type(v) in _SCALARS for v in obj):  # repr tells int 1, float 1.0, str '1' and None apart
+            out.append(("L" if t is list else "T") + repr(obj))
+            return
         out.append("[" if t is list else "(")
         for v in obj:
             _canonical(v, out)
@@ -142,9 +142,7 @@ def _canonical(obj, out: list) -> None:
         out.append("}")
     elif t is np.ndarray:
         a = np.ascontiguousarray(obj)
-        out.append("A" + a.dtype.str + repr(a.shape) + a.tobytes().hex())
-    elif isinstance(obj, np.generic):
-        out.append(t.__name__ + "\x01" + repr(obj))
+        out.append(f"A{a.dtype.str}{a.shape}{a.tobytes().hex()}")
     elif t is set or t is frozenset:
         out.append("S")
         _canonical(sorted(obj, key=repr), out)
@@ -154,8 +152,15 @@ def _canonical(obj, out: list) -> None:
             raise TypeError(f"cannot key the cache on a {t.__name__}")
         out.append("D" + t.__qualname__ + "(")
         for n in names:
-            out.append(n + "=")
-            _canonical(getattr(obj, n), out)
+            v = getattr(obj, n)
+            tv = type(v)
+            if tv in _SCALARS:  # inline: most fields are numbers and names
+                out.append(n + "=")
+                out.append(tv.__name__)
+                out.append(repr(v))
+            else:
+                out.append(n + "=")
+                _canonical(v, out)
         out.append(")")
 
 
