@@ -8,7 +8,7 @@ the evaluation itself. The numbers are the function's own, bit for bit.
 """
 from __future__ import annotations
 
-from collections import OrderedDict
+import weakref
 from typing import Sequence
 
 import casadi as ca
@@ -16,24 +16,21 @@ import numpy as np
 
 __all__ = ["evaluate_frames"]
 
-#: mapped functions (``Function.map`` costs milliseconds for a large function): (id(f), n) ->
-#: (f, f mapped over n frames); ``f`` is held so its id stays its own while the entry lives
-_MAPS: OrderedDict = OrderedDict()
-_MAPS_SIZE = 32
+#: mapped functions (``Function.map`` costs milliseconds for a large function): f -> {n: f mapped
+#: over n frames}; an entry goes when the caller lets go of ``f``
+_MAPS: "weakref.WeakKeyDictionary[ca.Function, dict[int, ca.Function]]" = weakref.WeakKeyDictionary()
 
 
 def _mapped(f: ca.Function, n: int) -> ca.Function:
     if n == 1:
         return f
-    key = (id(f), n)
-    hit = _MAPS.get(key)
-    if hit is not None and hit[0] is f:
-        _MAPS.move_to_end(key)
-        return hit[1]
-    fm = f.map(n, "serial")
-    _MAPS[key] = (f, fm)
-    if len(_MAPS) > _MAPS_SIZE:
-        _MAPS.popitem(last=False)
+    try:
+        maps = _MAPS.setdefault(f, {})
+    except TypeError:  # a Function that cannot be referenced weakly: map it each time
+        return f.map(n, "serial")
+    fm = maps.get(n)
+    if fm is None:
+        fm = maps[n] = f.map(n, "serial")
     return fm
 
 
