@@ -146,8 +146,8 @@ class SOOptions:
         ``'auto'`` (PIQP for exponent 2, else IPOPT), ``'ipopt'`` (any
         exponent) or a CasADi QP plugin (``'piqp'``, ``'qpoases'``,
         ``'osqp'``, ``'proxqp'``; exponent 2 only). On subject01 (95 frames,
-        98 controls) the solve takes about 0.12 s with PIQP (batched or per
-        frame), 0.25 s with qpOASES per frame, 0.6 s with IPOPT (batched or
+        98 controls) the solve takes about 0.06 s with PIQP batched (0.15 s
+        per frame), 0.25 s with qpOASES per frame, 0.6 s with IPOPT (batched or
         per frame with warm start).
     batch : bool
         One problem for all frames (block diagonal) instead of one per frame
