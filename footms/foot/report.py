@@ -26,6 +26,7 @@ import yaml
 from footms.io.atomic import atomic_write_stream, atomic_write_text
 from footms.io.meshes import write_vtp
 from footms.io.osim import write_osim
+from footms.plots.figures import lay_out
 from footms.foot.build import PersonalizedFoot, to_model
 from footms.util.paths import relativize
 
@@ -124,6 +125,7 @@ def plot_foot(foot: PersonalizedFoot, path, dpi: int = 110) -> Path:
 
     matplotlib.use("Agg")
     from matplotlib.collections import PolyCollection
+    from matplotlib.colors import to_rgba
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(16, 6.2))
@@ -134,11 +136,15 @@ def plot_foot(foot: PersonalizedFoot, path, dpi: int = 110) -> Path:
     span = float(np.ptp(allv, axis=0).max()) or 0.1
     L = 0.12 * span
     names = "xyz"
+    # every bone's triangles of a view in one collection, in the order of the bones (the same
+    # picture as a collection per bone, drawn in one pass); the limits are set below
+    colors = np.concatenate([np.repeat([to_rgba(_COLORS[seg])], len(faces), axis=0)
+                             for seg, ms in meshes.items() for _, _, faces in ms] or [np.zeros((0, 4))])
     for ax, (title, h, v, d) in zip(axs, _VIEWS):
-        for seg, ms in meshes.items():
-            for _, verts, faces in ms:
-                tri = verts[faces][:, :, [h, v]]
-                ax.add_collection(PolyCollection(tri, facecolors=_COLORS[seg], edgecolors="none", alpha=0.18))
+        tris = [verts[faces][:, :, [h, v]] for ms in meshes.values() for _, verts, faces in ms]
+        if tris:
+            ax.add_collection(PolyCollection(np.concatenate(tris), facecolors=colors, edgecolors="none", alpha=0.18),
+                              autolim=False)
         for seg in foot.segments.values():
             o = seg.origin_model
             for k, col in enumerate(("r", "g", "b")):
@@ -171,7 +177,7 @@ def plot_foot(foot: PersonalizedFoot, path, dpi: int = 110) -> Path:
         ax.grid(alpha=0.3)
     fig.suptitle(f"{foot.subject_id} {foot.side} foot: body frames (x red, y green, z blue), "
                  "joint axes (magenta, arrow = positive), COM (black)", fontsize=11)
-    fig.tight_layout()
+    lay_out(fig)  # one tight layout; the figure is then drawn once, into the file
     path = Path(path)
     atomic_write_stream(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), make_folder=True)
     return path

@@ -17,13 +17,44 @@ from footms.util import lazy  # noqa: E402
 #: matplotlib.pyplot, imported when the first figure is drawn
 plt = lazy.module("matplotlib.pyplot")
 
-__all__ = ["save_figure", "plot_moment_arms", "plot_axes_planes", "plot_angle_boxes", "plot_group_curves",
+__all__ = ["save_figure", "lay_out", "plot_moment_arms", "plot_axes_planes", "plot_angle_boxes", "plot_group_curves",
            "plot_moment_arm_boxes", "plot_marker_errors", "GROUP_COLORS", "group_color",
            "plot_marker_error_bars", "plot_extrinsic_activations", "MUSCLE_LABELS", "plot_joint_powers"]
 
 
-def save_figure(fig, path: str | Path, dpi: int = 150) -> Path:
-    """Save a figure atomically (temporary file, then rename) and close it.
+def lay_out(fig, rect: tuple[float, float, float, float] | None = None):
+    """Lay a figure out once, unless its function did (then keep that layout); returns ``fig``.
+
+    A figure laid out already (``fig.tight_layout(...)``, or a layout engine such as
+    ``layout="constrained"``) is kept as it is; any other gets one tight layout. Either way the
+    figure is left so that saving it draws it once (``tight_layout`` leaves a placeholder layout
+    engine, for which ``savefig`` draws the whole figure once more before drawing it into the file).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    rect : (4,) float, optional
+        The part of the figure, in figure fractions (left, bottom, right, top), that the axes and
+        their labels fill in the tight layout of a figure not laid out yet (default: all of it).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if fig.get_layout_engine() is None:
+        fig.tight_layout(rect=rect if rect is not None else (0.0, 0.0, 1.0, 1.0))
+    if type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine":
+        fig.set_layout_engine(None)
+    return fig
+
+
+def save_figure(fig, path: str | Path, dpi: int = 150, rect: tuple[float, float, float, float] | None = None,
+                crop: bool = False) -> Path:
+    """Lay a figure out once (:func:`lay_out`), save it atomically (temporary file, then rename), close it.
+
+    The figure is drawn once, at its own size: its layout keeps every label inside. ``crop``
+    (for a figure of one fixed-aspect panel, e.g. a footprint) trims the blank margins as
+    ``bbox_inches="tight"`` does, which costs two more passes over the figure.
 
     Parameters
     ----------
@@ -32,6 +63,10 @@ def save_figure(fig, path: str | Path, dpi: int = 150) -> Path:
         Destination (the format from its suffix, e.g. ``.png``); its folder must exist.
     dpi : int
         Resolution, dots per inch.
+    rect : (4,) float, optional
+        As :func:`lay_out`.
+    crop : bool
+        Trim the blank margins.
 
     Returns
     -------
@@ -39,8 +74,9 @@ def save_figure(fig, path: str | Path, dpi: int = 150) -> Path:
     """
     path = Path(path)
     try:
+        lay_out(fig, rect)
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if crop else None)
     finally:
         plt.close(fig)
     return path

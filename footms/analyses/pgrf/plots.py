@@ -99,4 +99,4 @@ def plot_footprint(result: PartialGRF, path, pressure: Optional[PressureRecordin
     ax.set_aspect("equal")
     ax.set_title(title or ("Labelled footprint (Appendix C)" if result.labels is not None
                            else f"COP by segment ({result.method} method)"))
-    return save_figure(fig, Path(path))
+    return save_figure(fig, Path(path), crop=True)  # one fixed-aspect panel: no blank margins
