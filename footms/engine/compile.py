@@ -113,17 +113,22 @@ def _field_names(t: type) -> Optional[tuple]:
 
 
 def _canonical(obj, out: list) -> None:
-    """Append a canonical text form of plain data (dataclasses, containers, numpy arrays) to ``out``."""
+    """Append a canonical text form of plain data (dataclasses, containers, numpy arrays) to ``out``.
+
+    The parts are joined with NUL by :func:`model_digest`; a scalar is its type name and repr.
+    """
     t = type(obj)
-    if t in _SCALARS or isinstance(obj, np.generic):
-        out.append(t.__name__)
-        out.append(repr(obj))
+    if t is str or t is float or t is int or t is bool or t is type(None) or t is bytes:
+        out.append(f"{t.__name__}\x00{obj!r}")  # the same text as appending the two parts
     elif t is list or t is tuple:
         out.append("[" if t is list else "(")
         for v in obj:
             _canonical(v, out)
             out.append(",")
         out.append("]")
+    elif t is np.ndarray:
+        a = np.ascontiguousarray(obj)
+        out.append(f"A{a.dtype.str}{a.shape}{a.tobytes().hex()}")  # dtype.str: '<f8' (str(dtype) is slow)
     elif t is dict:
         out.append("{")
         for k, v in obj.items():
@@ -132,9 +137,9 @@ def _canonical(obj, out: list) -> None:
             _canonical(v, out)
             out.append(",")
         out.append("}")
-    elif t is np.ndarray:
-        a = np.ascontiguousarray(obj)
-        out.append(f"A{a.dtype}{a.shape}{a.tobytes().hex()}")
+    elif t in _SCALARS or isinstance(obj, np.generic):
+        out.append(t.__name__)
+        out.append(repr(obj))
     elif t is set or t is frozenset:
         out.append("S")
         _canonical(sorted(obj, key=repr), out)
@@ -165,10 +170,15 @@ def _source_digest() -> str:
     """SHA-256 of footms' Python sources and the CasADi version (once per process)."""
     if "source" not in _digests:
         h = hashlib.sha256(ca.__version__.encode())
-        root = Path(__file__).resolve().parents[1]
-        for p in sorted(root.rglob("*.py")):
-            h.update(str(p.relative_to(root)).encode())
-            h.update(p.read_bytes())
+        root = str(Path(__file__).resolve().parents[1])
+        files = []
+        for folder, subfolders, names in os.walk(root):  # os.walk: a third of rglob's time
+            subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
+            files += [os.path.join(folder, n) for n in names if n.endswith(".py")]
+        for f in sorted(files):
+            h.update(f[len(root) + 1:].encode())  # the path inside footms/
+            with open(f, "rb") as fh:
+                h.update(fh.read())
         _digests["source"] = h.hexdigest()
     return _digests["source"]
 

@@ -26,11 +26,11 @@ from typing import Optional, Sequence
 import casadi as ca
 import numpy as np
 
-from footms.model import Model, check_interpreted
+from footms.model import Model, MovingPathPoint, check_interpreted
 
 from footms.engine.compile import cached_function, model_digest
 from footms.engine.constraints import complete_coordinates, coupler_residuals, coupling_vector
-from footms.engine.frames import body_poses, kinematic_matrix
+from footms.engine.frames import BodyPoses, kinematic_matrix, path_root
 from footms.engine.paths import path_has_wraps, path_length, path_moment_potential, without_ignored_wraps
 
 __all__ = ["KinematicModel"]
@@ -75,7 +75,12 @@ class KinematicModel:
 
         Built on first use: functions loaded from the on-disk cache need no expressions.
         """
-        return body_poses(self.model, self.qs)
+        return self._poses_needed.complete()
+
+    @cached_property
+    def _poses_needed(self) -> BodyPoses:
+        """The same poses, each built when a path first needs it (see :class:`~footms.engine.frames.BodyPoses`)."""
+        return BodyPoses(self.model, self.qs)
 
     @property
     def frame_names(self) -> set[str]:
@@ -187,7 +192,7 @@ class KinematicModel:
     # ---------------------------------------------------------- expressions
     def point_expr(self, body: str, location) -> ca.SX:
         """Ground position (3x1 SX) of a point fixed in ``body`` at ``location`` (m)."""
-        R, p = self.poses[body]
+        R, p = self._poses_needed[body]
         return p + R @ ca.SX(np.asarray(location, dtype=float).reshape(3, 1))
 
     @cached_property
@@ -199,8 +204,7 @@ class KinematicModel:
     @cached_property
     def length_expr(self) -> ca.SX:
         """(n_muscles, 1) SX: muscle-tendon (path) lengths, m, of q (model muscle order)."""
-        ls = [self.path_length_expr(m.path, m.name) for m in self.model.muscles.values()]
-        return ca.vertcat(*ls) if ls else ca.SX(0, 1)
+        return self.lengths_of(self.muscle_names) if self.muscle_names else ca.SX(0, 1)
 
     def _path_of(self, name: str):
         if name in self.model.muscles:
@@ -212,24 +216,48 @@ class KinematicModel:
 
         Returns a (len(muscles), 1) SX in the order of ``muscles``.
         """
-        return ca.vertcat(*[self.path_length_expr(self._path_of(m), m) for m in muscles])
+        root = self._shared_root([self._path_of(m) for m in muscles])
+        return ca.vertcat(*[self.path_length_expr(self._path_of(m), m, root=root) for m in muscles])
 
-    def path_length_expr(self, path, owner: Optional[str] = None) -> ca.SX:
+    def path_length_expr(self, path, owner: Optional[str] = None, root: Optional[str] = None) -> ca.SX:
         """Length (m) of a path of this model (with its wrapping), an expression of q.
 
-        ``owner`` (a muscle or actuator name) is named in errors.
+        ``owner`` (a muscle or actuator name) is named in errors. A path without wrapping is
+        taken in the frame of the body ``root`` (default: the body nearest its points,
+        :func:`~footms.engine.frames.path_root`): a length is the same in every frame, and there
+        the joints between that body and ground are not in its expression.
         """
         path = without_ignored_wraps(path, self.model.wrap_objects, self.model.ignored_components)
-        return path_length(path, self.poses, self.qs, self.model.wrap_objects, owner=owner)
+        if not path_has_wraps(path):
+            return path_length(path, self._poses_in(root or self._shared_root([path])), self.qs, owner=owner)
+        return path_length(path, self._poses_needed, self.qs, self.model.wrap_objects, owner=owner)
 
-    def path_moment_expr(self, path, owner: Optional[str] = None):
+    def _shared_root(self, paths) -> str:
+        """The body nearest the points of the wrap-free ``paths`` (one frame for all: shared poses)."""
+        frames = [p.frame if isinstance(p, MovingPathPoint) and getattr(p, "frame", None) else p.body
+                  for path in paths if not path_has_wraps(path) for p in path.points]
+        return path_root(self.model, frames) if frames else "ground"
+
+    def _poses_in(self, root: str) -> BodyPoses:
+        """Poses in the frame of ``root`` (ground: :attr:`_poses_needed`), built as they are needed."""
+        if root == "ground":
+            return self._poses_needed
+        key = ("poses in", root)
+        poses = self._cache.get(key)
+        if poses is None:
+            poses = self._cache[key] = BodyPoses(self.model, self.qs, root)
+        return poses
+
+    def path_moment_expr(self, path, owner: Optional[str] = None, root: Optional[str] = None):
         """A path's :class:`~footms.engine.paths.PathMoment`, its frozen data of q.
 
         -d(potential)/dq with the frozen symbols held at their values is
-        OpenSim's generalized force per unit tension (see :mod:`footms.engine.paths`).
+        OpenSim's generalized force per unit tension (see :mod:`footms.engine.paths`). A path
+        without wrapping is taken in the frame of ``root`` (as :meth:`path_length_expr`).
         """
         path = without_ignored_wraps(path, self.model.wrap_objects, self.model.ignored_components)
-        return path_moment_potential(path, self.poses, self.qs, self.poses, self.qs,
+        poses = self._poses_needed if path_has_wraps(path) else self._poses_in(root or self._shared_root([path]))
+        return path_moment_potential(path, poses, self.qs, poses, self.qs,
                                      self.model.wrap_objects, owner=owner)
 
     def _path_force_function(self, name: str, names: Sequence[str], columns) -> ca.Function:
@@ -244,7 +272,8 @@ class KinematicModel:
         if not any(path_has_wraps(self._path_of(m)) for m in names):
             L = self.length_expr if list(names) == self.muscle_names else self.lengths_of(names)
             return ca.Function(name, [self.q], [L, columns(L)])
-        parts = [self.path_moment_expr(self._path_of(m), m) for m in names]
+        root = self._shared_root([self._path_of(m) for m in names])
+        parts = [self.path_moment_expr(self._path_of(m), m, root=root) for m in names]
         L = ca.vertcat(*[p.length for p in parts])
         phi = ca.vertcat(*[p.potential for p in parts])
         d = ca.vertcat(*[p.frozen for p in parts])
