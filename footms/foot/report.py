@@ -26,7 +26,7 @@ import yaml
 from footms.io.atomic import atomic_write_stream, atomic_write_text
 from footms.io.meshes import write_vtp
 from footms.io.osim import write_osim
-from footms.plots.figures import lay_out
+from footms.plots.figures import lay_out, png_options
 from footms.foot.build import PersonalizedFoot, to_model
 from footms.util.paths import relativize
 
@@ -179,7 +179,8 @@ def plot_foot(foot: PersonalizedFoot, path, dpi: int = 110) -> Path:
                  "joint axes (magenta, arrow = positive), COM (black)", fontsize=11)
     lay_out(fig)  # one tight layout; the figure is then drawn once, into the file
     path = Path(path)
-    atomic_write_stream(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), make_folder=True)
+    atomic_write_stream(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, **png_options(".png")),
+                        make_folder=True)
     return path
 
 

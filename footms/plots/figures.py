@@ -17,9 +17,18 @@ from footms.util import lazy  # noqa: E402
 #: matplotlib.pyplot, imported when the first figure is drawn
 plt = lazy.module("matplotlib.pyplot")
 
-__all__ = ["save_figure", "lay_out", "plot_moment_arms", "plot_axes_planes", "plot_angle_boxes", "plot_group_curves",
+__all__ = ["save_figure", "lay_out", "png_options", "PNG_COMPRESSION", "plot_moment_arms", "plot_axes_planes", "plot_angle_boxes", "plot_group_curves",
            "plot_moment_arm_boxes", "plot_marker_errors", "GROUP_COLORS", "group_color",
            "plot_marker_error_bars", "plot_extrinsic_activations", "MUSCLE_LABELS", "plot_joint_powers"]
+
+
+#: zlib level of the PNGs written (lossless; PIL's default 6 takes twice the time for files 10-20 % smaller)
+PNG_COMPRESSION = 3
+
+
+def png_options(path) -> dict:
+    """``savefig`` keywords for ``path``: the :data:`PNG_COMPRESSION` level for a .png, none otherwise."""
+    return {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if Path(path).suffix.lower() == ".png" else {}
 
 
 def lay_out(fig, rect: tuple[float, float, float, float] | None = None):
@@ -76,7 +85,8 @@ def save_figure(fig, path: str | Path, dpi: int = 150, rect: tuple[float, float,
     try:
         lay_out(fig, rect)
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if crop else None)
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if crop else None,
+                        **png_options(path))
     finally:
         plt.close(fig)
     return path
