@@ -24,8 +24,11 @@ hinge axis; all coordinates are 0 in the scan pose. Signs: see
 """
 from __future__ import annotations
 
+import copy
+import hashlib
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -652,12 +655,46 @@ def build_subject_foot(subject, options: Optional[FootOptions] = None) -> Person
     morphological or functional talocrural/subtalar axes (:mod:`footms.foot.axis_choice`).
     """
     opt = options or subject.foot_options()
-    bones = subject.load_bones()
-    lm = subject.load_landmarks()
-    if subject.axes is not None:
-        lm = landmarks_for_axes(lm, subject.axes, getattr(subject, "functional_axes", None))
-    return build_foot(bones, lm, subject.side, subject.body_mass, subject_id=subject.id, options=opt,
-                      source=str(subject.yaml_path))
+    key = _subject_foot_key(subject, opt)
+    if key is not None and _LAST_BUILT.get("key") == key:
+        # the same subject.yaml, options and file contents as the last build of this process (the
+        # pipeline's stages in one worker: build-foot, attach, export): a copy of that foot, and
+        # the warnings its build gave, again
+        for w in _LAST_BUILT["warnings"]:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return copy.deepcopy(_LAST_BUILT["foot"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        bones = subject.load_bones()
+        lm = subject.load_landmarks()
+        if subject.axes is not None:
+            lm = landmarks_for_axes(lm, subject.axes, getattr(subject, "functional_axes", None))
+        foot = build_foot(bones, lm, subject.side, subject.body_mass, subject_id=subject.id, options=opt,
+                          source=str(subject.yaml_path))
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    _LAST_BUILT.clear()
+    if key is not None:
+        _LAST_BUILT.update(key=key, foot=copy.deepcopy(foot), warnings=list(caught))
+    return foot
+
+
+#: the last foot :func:`build_subject_foot` built in this process: key, foot, warnings
+_LAST_BUILT: dict = {}
+
+
+def _subject_foot_key(subject, options) -> Optional[str]:
+    """SHA-256 of what a subject's foot is built from: subject.yaml's settings, the options and the
+    content of every input file (None when a file cannot be read: no reuse)."""
+    h = hashlib.sha256(repr(subject).encode())
+    h.update(repr(options).encode())
+    try:
+        for f in subject.input_files():
+            h.update(str(f).encode())
+            h.update(hashlib.sha256(Path(f).read_bytes()).digest())
+    except OSError:
+        return None
+    return h.hexdigest()
 
 
 # ---------------------------------------------------------------- footms Model
