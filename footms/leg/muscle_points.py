@@ -235,11 +235,18 @@ def load_template(side: str, path: Optional[Path] = None) -> dict[str, np.ndarra
     if not p.is_file():
         raise FootmsInputError(f"{p}: template landmark file not found (it ships with footms under "
                                "footms/data/templates/). Fix: reinstall footms or pass the file.")
-    doc = read_yaml(p, "template landmark file")
+    stat = p.stat()
+    doc = _template_doc(str(p.resolve()), stat.st_mtime_ns, stat.st_size)
     lm = {k: np.asarray(v, float) for k, v in doc["landmarks"].items()}
     if normalize_side(doc.get("side", "right")) != side:
         lm = {k: v * np.array([1.0, 1.0, -1.0]) for k, v in lm.items()}
     return lm
+
+
+@lru_cache(maxsize=16)
+def _template_doc(path: str, mtime_ns: int, size: int) -> dict:
+    """The parsed template file (once per file version: attach places every muscle point with it)."""
+    return read_yaml(path, "template landmark file")
 
 
 def fit_map(src: np.ndarray, dst: np.ndarray, kind: str = "similarity") -> tuple[np.ndarray, np.ndarray, float, float]:

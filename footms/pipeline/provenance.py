@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import platform
 import sys
+from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Mapping, Optional
@@ -50,6 +51,12 @@ DEPENDENCIES = ("numpy", "scipy", "casadi", "trimesh", "pandas", "matplotlib", "
 
 def environment() -> dict[str, str]:
     """footms, Python, platform and dependency versions."""
+    return dict(_environment())
+
+
+@lru_cache(maxsize=1)
+def _environment() -> dict[str, str]:
+    """:func:`environment`, looked up once per process (every stage's provenance records it)."""
     env = {"footms": __version__, "python": platform.python_version(), "platform": platform.platform(),
            "executable": sys.executable}
     for dist in DEPENDENCIES:
