@@ -234,8 +234,9 @@ def write_vtp(path, vertices, faces) -> None:
     """
     v = np.asarray(vertices, dtype=float)
     f = np.asarray(faces, dtype=np.int64)
-    pts = "\n".join(f"\t\t\t {a: .6f} {b: .6f} {c: .6f}" for a, b, c in v)
-    conn = "\n".join(f"\t\t\t\t\t{a} {b} {c}" for a, b, c in f)
+    # rows as Python lists: formatting numpy scalars one by one takes about twice as long (same text)
+    pts = "\n".join(f"\t\t\t {a: .6f} {b: .6f} {c: .6f}" for a, b, c in v.tolist())
+    conn = "\n".join(f"\t\t\t\t\t{a} {b} {c}" for a, b, c in f.tolist())
     offs = " ".join(str(3 * (i + 1)) for i in range(len(f)))
     text = (
         '<?xml version="1.0"?>\n'
