@@ -62,8 +62,8 @@ def save_figure(fig, path: str | Path, dpi: int = 150, rect: tuple[float, float,
     """Lay a figure out once (:func:`lay_out`), save it atomically (temporary file, then rename), close it.
 
     The figure is drawn once, at its own size: its layout keeps every label inside. ``crop``
-    (for a figure of one fixed-aspect panel, e.g. a footprint) trims the blank margins as
-    ``bbox_inches="tight"`` does, which costs two more passes over the figure.
+    (for a figure of one fixed-aspect panel, e.g. a footprint) instead trims the blank margins as
+    ``bbox_inches="tight"`` does (no layout; two passes over the figure before it is drawn).
 
     Parameters
     ----------
@@ -83,7 +83,8 @@ def save_figure(fig, path: str | Path, dpi: int = 150, rect: tuple[float, float,
     """
     path = Path(path)
     try:
-        lay_out(fig, rect)
+        if not crop:  # cropping finds the bounds of every artist itself (bbox_inches="tight")
+            lay_out(fig, rect)
         with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if crop else None,
                         **png_options(path))
