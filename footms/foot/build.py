@@ -656,13 +656,14 @@ def build_subject_foot(subject, options: Optional[FootOptions] = None) -> Person
     """
     opt = options or subject.foot_options()
     key = _subject_foot_key(subject, opt)
-    if key is not None and _LAST_BUILT.get("key") == key:
+    last = _LAST_BUILT[0]  # one read of the (key, foot, warnings) entry: safe with threads
+    if key is not None and last is not None and last[0] == key:
         # the same subject.yaml, options and file contents as the last build of this process (the
         # pipeline's stages in one worker: build-foot, attach, export): a copy of that foot, and
         # the warnings its build gave, again
-        for w in _LAST_BUILT["warnings"]:
+        for w in last[2]:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return copy.deepcopy(_LAST_BUILT["foot"])
+        return copy.deepcopy(last[1])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         bones = subject.load_bones()
@@ -673,14 +674,12 @@ def build_subject_foot(subject, options: Optional[FootOptions] = None) -> Person
                           source=str(subject.yaml_path))
     for w in caught:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    _LAST_BUILT.clear()
-    if key is not None:
-        _LAST_BUILT.update(key=key, foot=copy.deepcopy(foot), warnings=list(caught))
+    _LAST_BUILT[0] = None if key is None else (key, copy.deepcopy(foot), list(caught))
     return foot
 
 
-#: the last foot :func:`build_subject_foot` built in this process: key, foot, warnings
-_LAST_BUILT: dict = {}
+#: the last foot :func:`build_subject_foot` built in this process: [(key, foot, warnings)] or [None]
+_LAST_BUILT: list = [None]
 
 
 def _subject_foot_key(subject, options) -> Optional[str]:
