@@ -24,8 +24,11 @@ hinge axis; all coordinates are 0 in the scan pose. Signs: see
 """
 from __future__ import annotations
 
+import copy
+import hashlib
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -652,12 +655,45 @@ def build_subject_foot(subject, options: Optional[FootOptions] = None) -> Person
     morphological or functional talocrural/subtalar axes (:mod:`footms.foot.axis_choice`).
     """
     opt = options or subject.foot_options()
-    bones = subject.load_bones()
-    lm = subject.load_landmarks()
-    if subject.axes is not None:
-        lm = landmarks_for_axes(lm, subject.axes, getattr(subject, "functional_axes", None))
-    return build_foot(bones, lm, subject.side, subject.body_mass, subject_id=subject.id, options=opt,
-                      source=str(subject.yaml_path))
+    key = _subject_foot_key(subject, opt)
+    last = _LAST_BUILT[0]  # one read of the (key, foot, warnings) entry: safe with threads
+    if key is not None and last is not None and last[0] == key:
+        # the same subject.yaml, options and file contents as the last build of this process (the
+        # pipeline's stages in one worker: build-foot, attach, export): a copy of that foot, and
+        # the warnings its build gave, again
+        for w in last[2]:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return copy.deepcopy(last[1])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        bones = subject.load_bones()
+        lm = subject.load_landmarks()
+        if subject.axes is not None:
+            lm = landmarks_for_axes(lm, subject.axes, getattr(subject, "functional_axes", None))
+        foot = build_foot(bones, lm, subject.side, subject.body_mass, subject_id=subject.id, options=opt,
+                          source=str(subject.yaml_path))
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    _LAST_BUILT[0] = None if key is None else (key, copy.deepcopy(foot), list(caught))
+    return foot
+
+
+#: the last foot :func:`build_subject_foot` built in this process: [(key, foot, warnings)] or [None]
+_LAST_BUILT: list = [None]
+
+
+def _subject_foot_key(subject, options) -> Optional[str]:
+    """SHA-256 of what a subject's foot is built from: subject.yaml's settings, the options and the
+    content of every input file (None when a file cannot be read: no reuse)."""
+    h = hashlib.sha256(repr(subject).encode())
+    h.update(repr(options).encode())
+    try:
+        for f in subject.input_files():
+            h.update(str(f).encode())
+            h.update(hashlib.sha256(Path(f).read_bytes()).digest())
+    except OSError:
+        return None
+    return h.hexdigest()
 
 
 # ---------------------------------------------------------------- footms Model
