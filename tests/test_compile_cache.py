@@ -151,11 +151,15 @@ def test_concurrent_processes_share_the_folder(model_path, tmp_path):
 
 def test_cache_folder(monkeypatch, tmp_path):
     monkeypatch.delenv("FOOTMS_CACHE_DIR", raising=False)
+    monkeypatch.delenv("FOOTMS_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cc.cache_dir() == tmp_path / "xdg" / "footms"
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert cc.cache_dir() == tmp_path / "home" / ".cache" / "footms"
+    monkeypatch.delenv("FOOTMS_CACHE", raising=False)
+    monkeypatch.setenv("FOOTMS_CACHE", str(tmp_path / "short"))
+    assert cc.cache_dir() == tmp_path / "short"
     monkeypatch.setenv("FOOTMS_CACHE_DIR", str(tmp_path / "mine"))
     assert cc.cache_dir() == tmp_path / "mine"
     monkeypatch.setenv("FOOTMS_NATIVE", "sometimes")

@@ -83,8 +83,9 @@ class CompileNotice(UserWarning):
 
 # ---------------------------------------------------------------- location and keys
 def cache_dir() -> Path:
-    """The cache folder: ``$FOOTMS_CACHE_DIR``, else ``$XDG_CACHE_HOME/footms``, else ``~/.cache/footms``."""
-    env = os.environ.get("FOOTMS_CACHE_DIR")
+    """The cache folder: ``$FOOTMS_CACHE_DIR`` (or its short form ``$FOOTMS_CACHE``), else
+    ``$XDG_CACHE_HOME/footms``, else ``~/.cache/footms``."""
+    env = os.environ.get("FOOTMS_CACHE_DIR") or os.environ.get("FOOTMS_CACHE")
     if env:
         return Path(env).expanduser()
     xdg = os.environ.get("XDG_CACHE_HOME")
