@@ -13,6 +13,7 @@ to a merge overrides the merged one, as YAML says.
 """
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 from typing import Any
@@ -32,39 +33,35 @@ class DuplicateKeyError(Exception):
         super().__init__(f"key {key!r} given twice (lines {first_line} and {line})")
 
 
-_LOADER: list = []
-
-
+@functools.cache
 def strict_loader() -> type:
     """``yaml.SafeLoader`` that refuses a key given twice in one mapping (:class:`DuplicateKeyError`).
 
     Built at first use, so that importing this module does not import PyYAML (a command that
     reads no YAML file, such as ``footms id -s setup.xml``, does not pay for it).
     """
-    if not _LOADER:
-        class StrictLoader(yaml.SafeLoader):
-            """``yaml.SafeLoader`` that refuses a key given twice in one mapping."""
+    class StrictLoader(yaml.SafeLoader):
+        """``yaml.SafeLoader`` that refuses a key given twice in one mapping."""
 
-            def construct_mapping(self, node, deep=False):
-                """The mapping of ``node``; a key given twice raises :class:`DuplicateKeyError`."""
-                if isinstance(node, yaml.MappingNode):
-                    seen: dict[Any, int] = {}
-                    for key_node, _ in node.value:
-                        if key_node.tag == "tag:yaml.org,2002:merge":
-                            continue
-                        key = self.construct_object(key_node, deep=True)
-                        try:
-                            first = seen.get(key)
-                        except TypeError:  # an unhashable key: SafeLoader reports it
-                            continue
-                        line = key_node.start_mark.line + 1
-                        if first is not None:
-                            raise DuplicateKeyError(key, line, first)
-                        seen[key] = line
-                return super().construct_mapping(node, deep)
+        def construct_mapping(self, node, deep=False):
+            """The mapping of ``node``; a key given twice raises :class:`DuplicateKeyError`."""
+            if isinstance(node, yaml.MappingNode):
+                seen: dict[Any, int] = {}
+                for key_node, _ in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        continue
+                    key = self.construct_object(key_node, deep=True)
+                    try:
+                        first = seen.get(key)
+                    except TypeError:  # an unhashable key: SafeLoader reports it
+                        continue
+                    line = key_node.start_mark.line + 1
+                    if first is not None:
+                        raise DuplicateKeyError(key, line, first)
+                    seen[key] = line
+            return super().construct_mapping(node, deep)
 
-        _LOADER.append(StrictLoader)
-    return _LOADER[0]
+    return StrictLoader
 
 
 def load_yaml_text(text: str, source: object = "YAML") -> Any:
