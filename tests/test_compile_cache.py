@@ -263,3 +263,23 @@ def test_cache_commands(model_path, tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["cache", "info"])
     assert "built functions:  0" in r.output
     shutil.rmtree(cache, ignore_errors=True)
+
+
+@pytest.mark.skipif(not Path("/proc/self/autogroup").exists(),
+                    reason="no /proc/self/autogroup (not Linux, or a kernel without scheduler autogroups)")
+def test_background_compile_runs_at_low_priority(tmp_path):
+    """The detached compile has a session of its own; with autogroups its nice value alone would not
+    lower its share of the CPUs, so its session's group is niced too (a cold demo study ran twice as
+    long while the compiles took half the machine)."""
+    out = tmp_path / "priority.txt"
+    code = ("import os, sys; from footms.engine.compile import _lower_priority; _lower_priority(); "
+            "open(sys.argv[1] + '.part', 'w').write(f'{os.getsid(0)} {os.nice(0)} ' + "
+            "open('/proc/self/autogroup').read()); os.replace(sys.argv[1] + '.part', sys.argv[1])")
+    cc._spawn_detached([sys.executable, "-c", code, str(out)])
+    deadline = time.monotonic() + 120
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    sid, nice, group = out.read_text().split(maxsplit=2)
+    assert int(sid) != os.getsid(0)  # its own session, as the background compile runs
+    assert int(nice) >= cc.BACKGROUND_NICE
+    assert group.split()[-2] == "nice" and int(group.split()[-1]) >= cc.BACKGROUND_NICE

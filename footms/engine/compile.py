@@ -514,13 +514,38 @@ def _spawn_detached(argv: list[str]) -> None:
                          creationflags=getattr(subprocess, "DETACHED_PROCESS", 0), close_fds=True)
 
 
+#: Niceness of the background compile (and of its session's scheduling group, see below).
+BACKGROUND_NICE = 10
+
+
+def _lower_priority(nice: int = BACKGROUND_NICE) -> None:
+    """Give this process (the background compile, which runs in a session of its own) low CPU priority.
+
+    ``os.nice`` alone is not enough on Linux with autogrouping (``kernel.sched_autogroup_enabled``,
+    on by default): the scheduler first shares the CPUs equally between sessions, and a process's
+    nice value only counts inside its own session. A detached compile would then take half of a
+    2-core machine from the command that started it (a cold demo study ran twice as long).
+    Writing the nice value to ``/proc/self/autogroup`` lowers the whole session's share; best
+    effort (no such file elsewhere, or no permission).
+    """
+    if hasattr(os, "nice"):
+        try:
+            os.nice(nice)
+        except OSError:
+            pass
+    try:
+        with open("/proc/self/autogroup", "w") as fh:
+            fh.write(f"{int(nice)}\n")
+    except OSError:
+        pass
+
+
 def _background_main(argv: Sequence[str]) -> int:
     """``python -m footms.engine.compile SRC LIB CC [FLAGS...]``: the background compile."""
     src, lib, cc, flags = Path(argv[0]), Path(argv[1]), argv[2], list(argv[3:])
     lock = lib.with_name(lib.name + ".lock")
     try:
-        if hasattr(os, "nice"):
-            os.nice(10)
+        _lower_priority()
         payload = _read_entry(src)
         return 0 if payload is not None and _build_native(payload, lib, cc, flags) else 1
     finally:
