@@ -178,3 +178,34 @@ def test_axes_choice_in_the_config_reaches_the_build(tmp_path):
     assert abs(abs(axis @ (b - a)) / np.linalg.norm(b - a) - 1.0) > 1e-3  # not the landmark axis
     with pytest.raises(FootmsInputError, match="axes.functional"):
         run_subject(sub, _config(tmp_path, {"axes": {"subtalar": "functional"}, "stages": ["build-foot"]}, "f.yaml"))
+
+
+def test_one_stage_runs_on_the_outputs_of_earlier_runs_when_they_are_current(tmp_path):
+    """`footms run SUB --stage axes` after a run up to axes: the earlier stages are not run but
+    checked (same inputs, settings and upstream as their provenance records), so axes runs on their
+    outputs; after a change of attach's settings attach is out of date and axes is blocked, naming
+    attach, and nothing is written."""
+    from cli.main import main
+
+    sub = _subject(tmp_path, trials=False)
+    cfg = _config(tmp_path, {})
+    first = CliRunner().invoke(main, ["run", str(sub), "--config", str(cfg), "--until", "axes"])
+    assert first.exit_code == 0, first.output
+    deriv = sub.parent / "derivatives" / "footms" / sub.name
+    before = {p: p.stat().st_mtime_ns for p in (deriv / "attach").rglob("*") if p.is_file()}
+
+    again = CliRunner().invoke(main, ["run", str(sub), "--config", str(cfg), "--stage", "axes", "--force"])
+    assert again.exit_code == 0, again.output
+    rows = {ln.split()[0]: ln for ln in again.output.splitlines() if ln.startswith("  ") and len(ln.split()) > 1}
+    assert rows["axes"].split()[1] == "ran", again.output
+    assert "(up to date)" in rows["build-foot"] and "(up to date)" in rows["attach"]
+    assert "(not applicable)" in rows["torsion"]
+    assert {p: p.stat().st_mtime_ns for p in (deriv / "attach").rglob("*") if p.is_file()} == before
+
+    changed = _config(tmp_path, {"attach": {"max_registration_residual_mm": 31.0}}, "changed.yaml")
+    stale = CliRunner().invoke(main, ["run", str(sub), "--config", str(changed), "--stage", "axes"])
+    rows = {ln.split()[0]: ln for ln in stale.output.splitlines() if ln.startswith("  ") and len(ln.split()) > 1}
+    assert "(out of date)" in rows["attach"] and "(up to date)" in rows["build-foot"], stale.output
+    assert rows["axes"].split()[1] == "blocked" and "not in this run and not up to date" in rows["axes"]
+    assert "attach" in rows["axes"].split("needs", 1)[1]
+    assert {p: p.stat().st_mtime_ns for p in (deriv / "attach").rglob("*") if p.is_file()} == before

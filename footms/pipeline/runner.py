@@ -289,49 +289,63 @@ def run_subject(subject_dir, config: Union[None, str, os.PathLike, PipelineConfi
     # one run of a subject at a time; the debris of killed runs goes first
     with RunLock(deriv / LOCK_NAME, subject.id, command):
         sweep(deriv)
-        return _run_stages(subject, deriv, ctx, wanted, until, force, raise_on_failure, command, say, lines)
+        return _run_stages(subject, deriv, ctx, wanted, until, force, raise_on_failure, command, say, lines,
+                           plan=cfg.stages)
 
 
 def _run_stages(subject: Subject, deriv: Path, ctx: StageContext, wanted, until, force: bool, raise_on_failure: bool,
-                command, say, lines: list[str]) -> RunReport:
-    """The stages of :func:`run_subject` in order (its lock held)."""
+                command, say, lines: list[str], plan: Sequence[str] = ()) -> RunReport:
+    """The stages of :func:`run_subject` in order (its lock held).
+
+    ``plan``: the config's stages. Those of them not ``wanted`` (``--stage``) are not run but
+    checked: when up to date, the stages that are run use their outputs as a whole run would; when
+    not, the stages that need them are blocked (never a silent fallback to another upstream).
+    """
     failure = ""
     results: list[StageResult] = []
     keys: dict[str, str] = {}
     stop_at = STAGE_ORDER.index(until) if until else len(STAGE_ORDER) - 1
     failed = None
+    skipped: set[str] = set()  # stages that do not apply to this subject (run or only checked)
+    stale: set[str] = set()  # stages of the plan, not run here, without current outputs
     for i, name in enumerate(STAGE_ORDER):
         stage = STAGES[name]
         final = deriv / stage.folder
-        if i > stop_at or name not in wanted:
-            results.append(StageResult(name, "excluded", folder=final,
-                                       message="after --until" if i > stop_at else "not in stages"))
+        if i > stop_at:
+            results.append(StageResult(name, "excluded", folder=final, message="after --until"))
+            continue
+        if name not in wanted:
+            later = any(STAGE_ORDER.index(w) > i for w in wanted if w in STAGE_ORDER)
+            status = ""
+            if name in plan and later and failed is None:  # its outputs may serve the stages run here
+                status = _check_up_to_date(stage, ctx, final, keys, skipped, stale)
+                if status not in ("up to date", "not applicable"):
+                    stale.add(name)
+            results.append(StageResult(name, "excluded", folder=final, key=keys.get(name),
+                                       message="not in stages" + (f" ({status})" if status else "")))
             continue
         if failed is not None:
             results.append(StageResult(name, "blocked", folder=final, message=f"{failed} failed"))
             continue
-        used, missing_up = [], []
-        for entry in stage.upstream:
-            if entry.endswith("?"):  # optional: used when part of the run
-                if entry[:-1] in keys:
-                    used.append(entry[:-1])
-                continue
-            hit = next((u for u in entry.split("|") if u in keys), None)
-            (used.append(hit) if hit else missing_up.append(entry.replace("|", " or ")))
+        used, missing_up = _upstream(stage, keys, stale)
         if missing_up:
-            skipped = [r.stage for r in results if r.status == "not-applicable"]
             if all(any(u in skipped for u in m.split(" or ")) for m in missing_up):
                 # its inputs do not exist for this subject: skipped with its upstream, not blocked
+                skipped.add(name)
                 results.append(StageResult(name, "not-applicable", folder=final,
                                            message=f"needs {', '.join(missing_up)} (skipped)"))
             else:
+                old = [u for m in missing_up for u in m.split(" or ") if u in stale]
+                hint = (f"; {', '.join(old)} not in this run and not up to date: run "
+                        f"{'it' if len(old) == 1 else 'them'} too") if old else ""
                 results.append(StageResult(name, "blocked", folder=final,
-                                           message=f"needs {', '.join(missing_up)} (not run)"))
+                                           message=f"needs {', '.join(missing_up)} (not run{hint})"))
             continue
         ctx.chosen[name] = used[0] if used else None
         ctx.used[name] = list(used)
         reason = stage.module.applicable(ctx)
         if reason:
+            skipped.add(name)
             results.append(StageResult(name, "not-applicable", folder=final, message=reason))
             continue
         inputs: list[Path] = []
@@ -367,6 +381,66 @@ def _run_stages(subject: Subject, deriv: Path, ctx: StageContext, wanted, until,
         results.append(StageResult(name, "ran", seconds, final, key, output.summary or "", caught))
         say(f"{subject.id} {name}: done in {seconds:.2f} s")
     return RunReport(subject.id, deriv, results, lines, failure)
+
+
+def _upstream(stage: Stage, keys: Mapping[str, str], stale: frozenset = frozenset()) -> tuple[list[str], list[str]]:
+    """(upstream stages used, required upstream missing) of ``stage``, given the stages with a key.
+
+    ``a|b``: the first of them with a key, unless an earlier one is ``stale`` (of the plan, not
+    run, out of date): then it is missing; ``a?``: used with a key, missing when stale.
+    """
+    used, missing = [], []
+    for entry in stage.upstream:
+        if entry.endswith("?"):  # optional: used when part of the run
+            if entry[:-1] in keys:
+                used.append(entry[:-1])
+            elif entry[:-1] in stale:
+                missing.append(entry[:-1])
+            continue
+        hit = None
+        for u in entry.split("|"):
+            if u in keys:
+                hit = u
+                break
+            if u in stale:
+                break
+        (used.append(hit) if hit else missing.append(entry.replace("|", " or ")))
+    return used, missing
+
+
+def _check_up_to_date(stage: Stage, ctx: StageContext, final: Path, keys: dict, skipped: set,
+                      stale: frozenset = frozenset()) -> str:
+    """Whether a stage of the config's stages that ``--stage`` leaves out has current outputs.
+
+    When its key (inputs, settings, upstream keys) equals the one in its provenance and its
+    outputs are intact, its key goes into ``keys`` so the stages that are run can use its
+    outputs, and ``"up to date"`` is returned; otherwise ``"out of date"`` (or ``"not
+    applicable"``, ``"not run yet"``) and the stages that need it are blocked. Nothing is run
+    or written.
+    """
+    used, missing = _upstream(stage, keys, stale)
+    if missing:
+        if all(any(u in skipped for u in m.split(" or ")) for m in missing):
+            skipped.add(stage.name)
+            return "not applicable"
+        return "upstream not up to date"
+    ctx.chosen[stage.name] = used[0] if used else None
+    ctx.used[stage.name] = list(used)
+    try:
+        if stage.module.applicable(ctx):
+            skipped.add(stage.name)
+            return "not applicable"
+        _, in_hashes = _stage_inputs(stage, ctx)
+        key = _key(stage, ctx, in_hashes, {u: keys[u] for u in used})
+    except Exception:  # noqa: BLE001 - inputs missing or unreadable: its outputs cannot be used
+        return "out of date"
+    old = read_provenance(final)
+    if old is None:
+        return "not run yet"
+    if old.get("key") != key or not outputs_intact(final, old):
+        return "out of date"
+    keys[stage.name] = key
+    return "up to date"
 
 
 # ----------------------------------------------------------------- one stage as a command
