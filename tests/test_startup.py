@@ -76,6 +76,25 @@ gcv_spline_pieces(x, np.sin(x), 3); natural_spline_coefficients(x, np.sin(x))
     assert _loaded_after(code, ["scipy.interpolate", "scipy.linalg"]) == []
 
 
+def test_gait_events_and_the_grf_low_pass_do_not_load_scipy_signal():
+    """Heel strikes (Zeni) and the GRF's Butterworth low-pass are footms' own numpy code (scipy.signal
+    took about a second to import in every stage process that detects strides or filters GRF)."""
+    code = r"""
+import numpy as np
+from footms.util import lazy
+lazy.install()
+from footms.analyses.signal import butter_lowpass
+from footms.util.gait_events import zeni_events
+t = np.arange(0.0, 3.0, 0.01)
+heel = np.c_[1.2 * t + 0.3 * np.sin(2 * np.pi * t), 0 * t, 0 * t]
+toe = heel + [0.2, 0.0, 0.0]
+sacrum = np.c_[1.2 * t, 0 * t, 0 * t + 1.0]
+assert len(zeni_events(t, heel, toe, sacrum).heel_strike) >= 2
+butter_lowpass(np.sin(t)[:, None], 100.0, 6.0, 2)
+"""
+    assert _loaded_after(code, ["scipy.signal"]) == []
+
+
 @pytest.mark.parametrize("preset, expected", [({}, "1"), ({"OPENBLAS_NUM_THREADS": "3"}, "3"),
                                               ({"FOOTMS_BLAS_THREADS": "2"}, "2"),
                                               ({"FOOTMS_BLAS_THREADS": "0"}, None)])

@@ -1,7 +1,8 @@
 """Signal processing shared by the pipeline stages (pure functions on numpy arrays).
 
-* :func:`butter_lowpass`: zero-lag Butterworth low-pass (``scipy.signal.filtfilt``),
-  order and cut-off from the config; 6 Hz is the thesis' GRF setting.
+* :func:`butter_lowpass`: zero-lag Butterworth low-pass (``scipy.signal.filtfilt``'s steps,
+  :mod:`footms.util.butterworth`), order and cut-off from the config; 6 Hz is the thesis' GRF
+  setting.
 * OpenSim's own coordinate filtering, replicated so footms' ID matches OpenSim's
   numbers: :func:`opensim_pad` (``Signal::Pad``), :func:`opensim_lowpass_iir`
   (``Signal::LowpassIIR``: a 3rd-order Butterworth run forward and backward),
@@ -26,10 +27,10 @@ import math
 from typing import Sequence
 
 import numpy as np
-import scipy.signal
 
 from footms.io.errors import FootmsSettingError
 from footms.util.bspline import interpolating_spline
+from footms.util.butterworth import butter_lowpass_design, filtfilt
 from footms.util.recurrence import linear_recurrence
 from footms.util.gates import check_cutoff
 
@@ -94,10 +95,10 @@ def butter_lowpass(x, fs: float, cutoff: float, order: int = 2, axis: int = 0, *
     if not (order >= 1 and float(order).is_integer()):
         raise FootmsSettingError(f"{where}{setting}: filter order must be an integer >= 1, got {order!r}",
                                  setting, order)
-    b, a = scipy.signal.butter(int(order), cutoff / (fs / 2.0))
+    f = butter_lowpass_design(int(order), cutoff / (fs / 2.0))
     n = x.shape[axis]
-    padlen = min(3 * max(len(a), len(b)), n - 1)
-    return scipy.signal.filtfilt(b, a, x, axis=axis, padlen=padlen)
+    padlen = min(3 * (int(order) + 1), n - 1)  # SciPy's default, 3 max(len(a), len(b)), within the signal
+    return filtfilt(f, x, axis=axis, padlen=padlen)
 
 
 def opensim_pad(x, pad: int) -> np.ndarray:

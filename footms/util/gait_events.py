@@ -18,8 +18,8 @@
 * :func:`zeni_events` (Zeni et al. 2008, from heel/toe and sacrum markers), :func:`cut_strides`.
 
 Pure functions on numpy arrays: time in s, forces in N, positions in the unit of the input (m for
-footms), in the lab/ground frame given. This module sits low (it imports only footms.io.errors) so
-that readers (C3D plates, pressure synchronisation) and analyses share it.
+footms), in the lab/ground frame given. This module sits low (it imports only footms.io.errors and
+footms.util.peaks) so that readers (C3D plates, pressure synchronisation) and analyses share it.
 """
 from __future__ import annotations
 
@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-import scipy.signal
 
 from footms.io.errors import FootmsInputError
+from footms.util.peaks import find_peaks
 
 __all__ = [
     "CONTACT_THRESHOLD_N",
@@ -283,7 +283,7 @@ def zeni_events(time, heel, toe, sacrum, *, direction=None, vertical: int = 1,
         ok = np.isfinite(sig)
         s = np.where(ok, sig, np.nanmin(sig) if ok.any() else 0.0)
         prom = prominence if prominence is not None else 0.1 * (np.nanmax(sig) - np.nanmin(sig))
-        idx, _ = scipy.signal.find_peaks(s, distance=dist, prominence=prom)
+        idx = find_peaks(s, distance=dist, prominence=prom)
         return idx[ok[idx]]
 
     hs = peaks(rel_heel)
