@@ -301,8 +301,8 @@ def test_other_muscle_types_not_implemented(model):
     m = model.muscles["soleus_r"]
     from dataclasses import replace
 
-    with pytest.raises(NotImplementedError, match="Millard2012EquilibriumMuscle"):
-        muscle_parameters(replace(m, type="Millard2012EquilibriumMuscle"))
+    with pytest.raises(NotImplementedError, match="Schutte1993Muscle"):
+        muscle_parameters(replace(m, type="Schutte1993Muscle"))
     p = muscle_parameters(m)
     assert (p.KshapeActive, p.Af, p.Flen, p.min_control) == (0.5, pytest.approx(0.3), 1.8, 0.01)
 

@@ -79,7 +79,7 @@ from footms.model import Model
 
 from footms.analyses.inverse_dynamics import ExternalLoadData, external_load_arrays, tree_order
 from footms.analyses.motion import frame_window, opensim_motion_type, prepare_motion, read_motion
-from footms.engine.muscle_curves import ThelenParameters, muscle_parameters, rigid_tendon_active_forces
+from footms.engine.muscle_curves import MuscleParameters, muscle_parameters, rigid_tendon_active_forces
 from footms.analyses.signal import NaturalSpline
 from footms.engine.actuators import actuator_generalized_forces
 from footms.engine.so_solvers import SolverFailure, solve_frames
@@ -588,8 +588,8 @@ def static_optimization(
     Parameters
     ----------
     model : Model
-        Thelen2003Muscle muscles (others raise NotImplementedError naming the
-        type); CoordinateActuator/PointActuator/TorqueActuator in its ForceSet
+        Thelen2003Muscle and Millard2012EquilibriumMuscle muscles (others raise
+        NotImplementedError naming the type); CoordinateActuator/PointActuator/TorqueActuator in its ForceSet
         are used too (``use_model_force_set``).
     motion : Table or path
         Coordinates (.mot/.sto, e.g. IK output), unit as its header says.
@@ -639,7 +639,7 @@ def static_optimization(
 
     # ---- model parts
     muscles = [m for m in model.muscles.values() if m.applies_force]
-    params: list[ThelenParameters] = [muscle_parameters(m) for m in muscles]
+    params: list[MuscleParameters] = [muscle_parameters(m) for m in muscles]
     for c in model.coordinates:
         if c.prescribed:
             raise FootmsInputError(f"model '{model.name}': coordinate {c.name!r} is prescribed; "

@@ -31,15 +31,28 @@ What OpenSim 4.6 computes (``Thelen2003Muscle.cpp``,
   ``Fmax a fal(lm / lopt) fv(vm / (lopt vmax)) cos(alpha)`` (0 when the fibre is
   shorter than the model's minimum fibre length).
 
-Only Thelen2003Muscle is modelled; :func:`muscle_parameters` raises
-:class:`NotImplementedError` naming any other muscle type.
+Millard2012EquilibriumMuscle (OpenSim 4.6, ``Millard2012EquilibriumMuscle.cpp``): the same
+fixed-width pennation model; its active force-length and force-velocity curves are quintic Bezier
+curves built from the muscle's ``ActiveForceLengthCurve`` and ``ForceVelocityCurve``
+(:mod:`footms.engine.bezier_curves`); its rigid-tendon active fibre force
+(``calcInextensibleTendonActiveFiberForce`` through ``calcActiveFiberForceAlongTendon``) is
+``Fmax a fal(lceN) fv(vN) cos(phi)`` with the fibre velocity ``vMT cos(alpha)`` from the pennation
+angle ``alpha`` of the fibre length, and ``phi`` the pennation model's angle at the *normalized*
+fibre length ``lceN`` (OpenSim passes ``lceN`` where the pennation model expects metres: footms
+gives the same numbers); 0 when the fibre is not longer than the muscle's minimum fibre length,
+the larger of ``min_norm_active_fiber_length lopt`` and the pennation model's minimum.
+
+Other muscle types: :func:`muscle_parameters` raises :class:`NotImplementedError` naming them.
 """
 from __future__ import annotations
 
 import contextlib
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Union
+
+from footms.engine.bezier_curves import SegmentedCurve, active_force_length_curve, force_velocity_curve
 
 import numpy as np
 
@@ -49,6 +62,8 @@ except ImportError:  # pragma: no cover
     ca = None
 
 __all__ = [
+    "MillardParameters",
+    "MuscleParameters",
     "ThelenParameters",
     "SUPPORTED_MUSCLE_TYPES",
     "muscle_parameters",
@@ -63,7 +78,7 @@ __all__ = [
     "rigid_tendon_state",
 ]
 
-SUPPORTED_MUSCLE_TYPES = ("Thelen2003Muscle",)
+SUPPORTED_MUSCLE_TYPES = ("Thelen2003Muscle", "Millard2012EquilibriumMuscle")
 
 # Thelen2003Muscle defaults of OpenSim 4.6 (constructProperties)
 _DEFAULTS = {
@@ -138,13 +153,144 @@ class ThelenParameters:
 _SIGNIFICANT_REAL = 2.220446049250313e-16 ** 0.875  # SimTK::SignificantReal (eps^7/8)
 
 
-def muscle_parameters(muscle) -> ThelenParameters:
-    """:class:`ThelenParameters` of a :class:`footms.model.Muscle`.
+#: OpenSim 4.6's defaults of Millard2012EquilibriumMuscle's two curves (constructProperties)
+MILLARD_CURVE_DEFAULTS = {
+    "ActiveForceLengthCurve": {"min_norm_active_fiber_length": 0.47 - 0.0259, "transition_norm_fiber_length": 0.73,
+                               "max_norm_active_fiber_length": 1.8123, "shallow_ascending_slope": 0.8616,
+                               "minimum_value": 0.1},
+    "ForceVelocityCurve": {"concentric_slope_at_vmax": 0.0, "concentric_slope_near_vmax": 0.25, "isometric_slope": 5.0,
+                           "eccentric_slope_at_vmax": 0.0, "eccentric_slope_near_vmax": 0.15,
+                           "max_eccentric_velocity_force_multiplier": 1.4, "concentric_curviness": 0.6,
+                           "eccentric_curviness": 0.9},
+}
 
-    Properties absent from the file take OpenSim 4.6's Thelen2003Muscle
-    defaults. Raises :class:`NotImplementedError` for any other muscle type
-    (Millard2012EquilibriumMuscle, Schutte1993Muscle, ...), naming it.
+
+@dataclass(frozen=True)
+class MillardParameters:
+    """Parameters of one Millard2012EquilibriumMuscle for a rigid tendon (SI: N, m, rad).
+
+    ``fal`` and ``fv`` are its active force-length and force-velocity curves;
+    ``min_norm_active_fiber_length`` the start of the active force-length curve's ascending limb.
+    ``min_control`` is ``minimum_activation`` (OpenSim sets it so), the lower bound
+    StaticOptimization uses.
     """
+
+    name: str
+    max_isometric_force: float
+    optimal_fiber_length: float
+    tendon_slack_length: float
+    fal: SegmentedCurve
+    fv: SegmentedCurve
+    min_norm_active_fiber_length: float
+    pennation_angle_at_optimal: float = 0.0
+    max_contraction_velocity: float = 10.0
+    maximum_pennation_angle: float = math.acos(0.1)
+    minimum_activation: float = 0.01
+    min_control: float = 0.01
+    max_control: float = 1.0
+
+    @property
+    def parallelogram_height(self) -> float:
+        """Constant fibre thickness ``lopt sin(alpha_opt)``, m."""
+        return self.optimal_fiber_length * math.sin(self.pennation_angle_at_optimal)
+
+    @property
+    def pennation_minimum_fiber_length(self) -> float:
+        """The pennation model's minimum fibre length (at the maximum pennation angle, or 1 % of lopt), m."""
+        if self.maximum_pennation_angle > _SIGNIFICANT_REAL:
+            return self.parallelogram_height / math.sin(self.maximum_pennation_angle)
+        return 0.01 * self.optimal_fiber_length
+
+    @property
+    def minimum_fiber_length(self) -> float:
+        """The muscle's minimum fibre length: the larger of the active curve's and the pennation model's, m."""
+        return max(_SIGNIFICANT_REAL, self.min_norm_active_fiber_length * self.optimal_fiber_length,
+                   self.pennation_minimum_fiber_length)
+
+    def pennation_angle(self, length) -> np.ndarray:
+        """The pennation model's angle (rad) at ``length`` (array), which OpenSim passes in m or normalized."""
+        length = np.asarray(length, dtype=float)
+        if not self.pennation_angle_at_optimal > 2.220446049250313e-16:
+            return np.zeros_like(length)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = self.parallelogram_height / length
+            phi = np.where(s < math.sin(self.maximum_pennation_angle), np.arcsin(np.clip(s, -1.0, 1.0)),
+                           self.maximum_pennation_angle)
+        return np.where(length > self.pennation_minimum_fiber_length, phi, self.maximum_pennation_angle)
+
+    def active_force(self, lMT, vMT, activation=1.0) -> np.ndarray:
+        """Rigid-tendon active fibre force along the tendon (N) at path length ``lMT`` (m) and speed ``vMT`` (m/s).
+
+        OpenSim's ``calcInextensibleTendonActiveFiberForce(s, activation)`` (see the module's notes).
+        """
+        lMT = np.asarray(lMT, dtype=float)
+        vMT = np.asarray(vMT, dtype=float)
+        lopt = self.optimal_fiber_length
+        h = self.parallelogram_height
+        lmin_pen = self.pennation_minimum_fiber_length
+        at = lMT - self.tendon_slack_length
+        lce = np.where(at >= lmin_pen * math.cos(self.maximum_pennation_angle), np.sqrt(h * h + at * at),
+                       lmin_pen + 0.0 * at)
+        dlce = vMT * np.cos(self.pennation_angle(lce))
+        a = np.clip(activation, self.minimum_activation, 1.0)
+        fal = self.fal(lce / lopt)
+        fv = self.fv(dlce / (lopt * self.max_contraction_velocity))
+        force = self.max_isometric_force * (a * fal * fv) * np.cos(self.pennation_angle(lce / lopt))
+        return np.where((lce > self.minimum_fiber_length) & ~np.isnan(dlce), force, 0.0 * force)
+
+
+def _curve_values(muscle, tag: str) -> dict[str, float]:
+    """The properties of the muscle's ``tag`` curve object (its XML in ``extra_xml``), over OpenSim's defaults."""
+    values = dict(MILLARD_CURVE_DEFAULTS[tag])
+    for text in muscle.extra_xml:
+        if text.lstrip().startswith("<" + tag):
+            el = ET.fromstring(text)
+            for child in el:
+                if child.tag in values and (child.text or "").strip():
+                    values[child.tag] = float(child.text)
+    return values
+
+
+def _millard_parameters(muscle) -> MillardParameters:
+    fl = _curve_values(muscle, "ActiveForceLengthCurve")
+    fvp = _curve_values(muscle, "ForceVelocityCurve")
+    try:
+        fal = active_force_length_curve(fl["min_norm_active_fiber_length"], fl["transition_norm_fiber_length"], 1.0,
+                                        fl["max_norm_active_fiber_length"], fl["minimum_value"],
+                                        fl["shallow_ascending_slope"], 1.0)
+        fv = force_velocity_curve(fvp["max_eccentric_velocity_force_multiplier"], fvp["concentric_slope_at_vmax"],
+                                  fvp["concentric_slope_near_vmax"], fvp["isometric_slope"],
+                                  fvp["eccentric_slope_at_vmax"], fvp["eccentric_slope_near_vmax"],
+                                  fvp["concentric_curviness"], fvp["eccentric_curviness"])
+    except ValueError as e:
+        raise ValueError(f"muscle {muscle.name!r}: {e}") from None
+    min_act = muscle.prop("minimum_activation", 0.01)
+    return MillardParameters(
+        name=muscle.name,
+        max_isometric_force=float(muscle.max_isometric_force),
+        optimal_fiber_length=float(muscle.optimal_fiber_length),
+        tendon_slack_length=float(muscle.tendon_slack_length),
+        fal=fal, fv=fv, min_norm_active_fiber_length=fl["min_norm_active_fiber_length"],
+        pennation_angle_at_optimal=float(muscle.pennation_angle_at_optimal),
+        max_contraction_velocity=float(muscle.max_contraction_velocity),
+        maximum_pennation_angle=muscle.prop("maximum_pennation_angle", math.acos(0.1)),
+        minimum_activation=min_act,
+        min_control=min_act,
+        max_control=muscle.prop("max_control", 1.0),
+    )
+
+
+MuscleParameters = Union["ThelenParameters", MillardParameters]
+
+
+def muscle_parameters(muscle) -> MuscleParameters:
+    """:class:`ThelenParameters` or :class:`MillardParameters` of a :class:`footms.model.Muscle`.
+
+    Properties absent from the file take OpenSim 4.6's defaults of the muscle's type. Raises
+    :class:`NotImplementedError` for any other muscle type (Schutte1993Muscle, ...), naming it.
+    """
+    if muscle.type == "Millard2012EquilibriumMuscle":
+        return _millard_parameters(muscle)
     if muscle.type not in SUPPORTED_MUSCLE_TYPES:
         raise NotImplementedError(
             f"muscle {muscle.name!r} is a {muscle.type}; footms' muscle curves cover "
@@ -328,7 +474,7 @@ def rigid_tendon_active_forces(lMT: np.ndarray, vMT: np.ndarray, params, activat
         Muscle-tendon (path) lengths, m, one column per muscle.
     vMT : (N, m) float
         Path lengthening speeds, m/s.
-    params : sequence of m ThelenParameters
+    params : sequence of m ThelenParameters or MillardParameters
     activation : float or (m,) or (N, m) float
         Clamped to ``[minimum_activation, 1]`` per muscle.
 
@@ -343,6 +489,17 @@ def rigid_tendon_active_forces(lMT: np.ndarray, vMT: np.ndarray, params, activat
     vMT = np.asarray(vMT, dtype=float)
     if lMT.ndim != 2 or lMT.shape != vMT.shape or lMT.shape[1] != len(params):
         raise ValueError(f"expected lMT and vMT of shape (N, {len(params)}), got {lMT.shape} and {vMT.shape}")
+    if any(isinstance(p, MillardParameters) for p in params):
+        act = np.broadcast_to(np.asarray(activation, dtype=float), lMT.shape)
+        out = np.zeros(lMT.shape)
+        thelen = [j for j, p in enumerate(params) if not isinstance(p, MillardParameters)]
+        if thelen:
+            out[:, thelen] = rigid_tendon_active_forces(lMT[:, thelen], vMT[:, thelen], [params[j] for j in thelen],
+                                                        act[:, thelen])
+        for j, p in enumerate(params):
+            if isinstance(p, MillardParameters):
+                out[:, j] = p.active_force(lMT[:, j], vMT[:, j], act[:, j])
+        return out
 
     def col(get) -> np.ndarray:
         return np.array([get(p) for p in params], dtype=float)
