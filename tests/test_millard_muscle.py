@@ -140,3 +140,40 @@ def test_static_optimization_on_rajagopal2016_matches_opensim(rajagopal, tmp_pat
     assert res.activations.max() > 0.05  # the muscles carry the motion
     assert act_rms < 1e-3  # OpenSim converged to 1e-6: measured 4.0e-4
     assert force_rms < 0.05  # N, N·m; measured 0.011
+
+
+@pytest.mark.oracle
+def test_static_optimization_of_gait2392_millard_on_walking_matches_opensim(tmp_path):
+    """Gait2392 with Millard2012EquilibriumMuscle muscles (opensim-models' gait2392_millard2012muscle.osim)
+    on subject01's walk (its IK, plate GRF, residual actuators, 6 Hz): footms' SO equals OpenSim's
+    converged StaticOptimization over 0.6-0.9 s (stance and swing of both legs)."""
+    need_opensim()
+    from footms.analyses.static_optimization import static_optimization
+    from footms.io.storage import read_storage
+
+    pipeline = OPENSIM_MODELS / "Pipelines" / "Gait2392_Simbody"
+    model_path = OPENSIM_MODELS / "Models" / "Gait2392_Simbody" / "gait2392_millard2012muscle.osim"
+    motion = pipeline / "OutputReference" / "subject01_walk1_ik.mot"
+    grf, acts = pipeline / "subject01_walk1_grf.xml", pipeline / "gait2392_SO_Residual_Actuators.xml"
+    for p in (model_path, motion, grf, acts):
+        need_shared(p)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = read_osim(model_path)
+        res = static_optimization(model, motion, external_loads=grf, actuators=acts, cutoff=6.0, start=0.6, end=0.9)
+    assert res.feasible and len(res.muscle_names) == 92
+    out = run_oracle("opensim_so.py", ["so", model_path, motion, tmp_path / "opensim", "--actuators", acts,
+                                       "--loads", grf, "--cutoff", 6.0, "--start", 0.6, "--end", 0.9,
+                                       "--name", "millard", "--tol", 1e-8, "--max-iter", 1000], timeout=900)
+    act, force = read_storage(out["activation"]), read_storage(out["force"])
+    t = res.time
+    act_rms = {n: float(np.sqrt(np.mean((res.activations[:, i] - np.interp(t, act.time, act.column(n))) ** 2)))
+               for i, n in enumerate(res.muscle_names)}
+    force_rms = {n: float(np.sqrt(np.mean((res.actuator_forces[:, j] - np.interp(t, force.time, force.column(n))) ** 2)))
+                 for j, n in enumerate(res.actuator_names)}
+    worst = max(act_rms, key=act_rms.get)
+    print(f"\ngait2392 Millard SO vs OpenSim: worst activation RMS {act_rms[worst]:.1e} ({worst}), "
+          f"worst residual/reserve RMS {max(force_rms.values()):.1e}")
+    assert res.activations.max() > 0.2
+    assert act_rms[worst] < 1e-4  # measured 7.3e-6 (OpenSim converged to 1e-8)
+    assert max(force_rms.values()) < 1e-3  # N, N·m; measured 3.4e-9
