@@ -827,9 +827,11 @@ class ForwardDynamics:
                             [self._ode_implicit, self._alg, empty, empty], ["t", "x", "z", "p", "u"],
                             ["ode", "alg", "quad", "zero"])
         want = self.compile
+        size = None  # operations of f and its Jacobian (building the Jacobian costs tens of ms: once)
         if want is None:  # footms' default: native code unless it is large or off
             mode = native_mode()
-            size = f.n_instructions() + (0 if key == "ode_nojac" else f.jacobian().n_instructions())
+            if mode == "auto":
+                size = f.n_instructions() + (0 if key == "ode_nojac" else f.jacobian().n_instructions())
             want = mode == "sync" or (mode == "auto" and size <= LARGE_COMPILE)
         if want and key == "ode_nojac":
             # functional iteration never evaluates derivatives: compile the ODE alone
@@ -842,7 +844,8 @@ class ForwardDynamics:
             else:
                 f = fc
         elif want:
-            size = f.n_instructions() + f.jacobian().n_instructions()
+            if size is None:
+                size = f.n_instructions() + f.jacobian().n_instructions()
             if size > LARGE_COMPILE:
                 warnings.warn(f"forward dynamics: compiling {size} operations (equations of motion "
                               f"of '{self.model.name}' and their Jacobian) to C; the first time this "
