@@ -57,6 +57,23 @@ def test_reader_lists_each_component_with_its_path_and_effect():
     assert m.uninterpreted("lengths") == []
 
 
+def test_actuators_static_optimization_reads_are_not_listed_as_changing_it():
+    """Rajagopal2016's 17 CoordinateActuators: kept uninterpreted by the model, read by static
+    optimization itself (it runs, tests/test_millard_muscle.py), so the reader's line names forward
+    dynamics only, and SO's check does not stop on them."""
+    from footms.io.osim import OsimWarning, read_osim
+    from footms.model.uninterpreted import summary, uninterpreted_for
+
+    path = MODELS / "Rajagopal" / "Rajagopal2016.osim"
+    need_shared(path)
+    with pytest.warns(OsimWarning) as rec:
+        m = read_osim(path)
+    assert "17 actuators (CoordinateActuator): changes forward dynamics" in str(rec[0].message)
+    assert summary(m) == ["17 actuators (CoordinateActuator): changes forward dynamics"]
+    assert len(uninterpreted_for(m, "so")) == 17  # the generic rule still sees them; SO reads them itself
+    assert "static optimization" not in str(rec[0].message)
+
+
 def test_id_stops_naming_the_force_and_proceeds_when_told(tmp_path):
     from footms.analyses.inverse_dynamics import inverse_dynamics
     from footms.io.errors import FootmsInputError

@@ -47,6 +47,7 @@ from footms.io.yaml_io import read_yaml
 from footms.io.setup_xml import parse_number
 from footms.io.atomic import atomic_write_text
 from footms.io.xml_text import escape, quoteattr
+from footms.model.uninterpreted import READ_BY_COMMAND
 
 __all__ = [
     "Actuator",
@@ -59,7 +60,8 @@ __all__ = [
     "write_actuators",
 ]
 
-ACTUATOR_TYPES = ("CoordinateActuator", "PointActuator", "TorqueActuator")
+#: the scalar actuators static optimization reads (in the model's ForceSet or an actuators file)
+ACTUATOR_TYPES = tuple(sorted(READ_BY_COMMAND["so"]))
 
 
 @dataclass

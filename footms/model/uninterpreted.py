@@ -56,6 +56,13 @@ _QUANTITY_TEXT = {
     "forward": "forward dynamics",
 }
 
+#: Component classes that a command reads itself although the model keeps them uninterpreted:
+#: static optimization takes the model's scalar actuators as OpenSim's does (footms.io.actuators);
+#: the reader's summary does not list these commands as changed by them.
+READ_BY_COMMAND: dict[str, frozenset[str]] = {
+    "so": frozenset({"CoordinateActuator", "PointActuator", "TorqueActuator"}),
+}
+
 #: What each category of component changes.
 AFFECTS: dict[str, frozenset[str]] = {
     "wrap": frozenset({"lengths", "moment_arms", "so", "scale", "forward"}),
@@ -329,7 +336,8 @@ def summary(model) -> list[str]:
     lines = []
     for cat, us in by.items():
         kinds = sorted({u.kind for u in us})
-        aff = sorted(set().union(*(u.affects for u in us)), key=QUANTITIES.index)
+        aff = sorted(set().union(*(u.affects - {q for q, kinds in READ_BY_COMMAND.items() if u.kind in kinds}
+                                   for u in us)), key=QUANTITIES.index)
         text = ", ".join(_QUANTITY_TEXT[q] for q in aff) if aff else "nothing footms computes"
         label = _CATEGORY_TEXT[cat] + ("s" if len(us) > 1 and not _CATEGORY_TEXT[cat].endswith("geometry") else "")
         lines.append(f"{len(us)} {label} ({', '.join(kinds)}): changes {text}")
