@@ -97,25 +97,42 @@ def test_curve_shapes_and_errors():
         force_velocity_curve(0.9, 0.0, 0.25, 5.0, 0.0, 0.15, 0.6, 0.9)
 
 
+GAIT10 = OPENSIM_MODELS / "Models" / "Gait10dof18musc" / "gait10dof18musc.osim"
+#: synthetic swings (no ground): amplitudes (rad, m) and centres of the coordinates that move
+SWINGS = {
+    "Rajagopal2016": (RAJAGOPAL, 80, {"pelvis_tilt": 0.02, "pelvis_tx": 0.02, "pelvis_ty": 0.01, "hip_flexion_r": 0.2,
+                                      "knee_angle_r": 0.2, "ankle_angle_r": 0.1, "hip_flexion_l": 0.15,
+                                      "knee_angle_l": 0.2, "ankle_angle_l": 0.1},
+                      {"knee_angle_r": 0.6, "knee_angle_l": 0.5}),
+    "Gait10dof18musc": (GAIT10, 18, {"pelvis_tilt": 0.02, "pelvis_tx": 0.02, "pelvis_ty": 0.01, "hip_flexion_r": 0.2,
+                                     "knee_angle_r": 0.2, "ankle_angle_r": 0.1, "hip_flexion_l": 0.15,
+                                     "knee_angle_l": 0.2, "ankle_angle_l": 0.1, "lumbar_extension": 0.05},
+                        {"knee_angle_r": -0.6, "knee_angle_l": -0.5}),
+}
+
+
 @pytest.mark.oracle
-def test_static_optimization_on_rajagopal2016_matches_opensim(rajagopal, tmp_path):
-    """Rajagopal2016 (80 Millard muscles, wrapping, knee couplers, its own 17 CoordinateActuators):
-    footms' SO on a synthetic gait-like swing (no ground) with reserves equals OpenSim's converged
-    StaticOptimization (AnalyzeTool, tolerance 1e-6)."""
+@pytest.mark.parametrize("name", list(SWINGS))
+def test_static_optimization_on_a_swing_matches_opensim(name, tmp_path):
+    """Rajagopal2016 (80 Millard muscles, wrapping, knee couplers, its own 17 CoordinateActuators)
+    and Gait10dof18musc (18 Millard muscles): footms' SO on a synthetic gait-like swing (no ground)
+    with reserves equals OpenSim's converged StaticOptimization (AnalyzeTool, tolerance 1e-6)."""
     need_opensim()
     from footms.analyses.static_optimization import static_optimization
     from footms.datasets.synthetic_trials import gait_like_motion
     from footms.engine import KinematicModel
     from footms.io.storage import read_storage, write_mot
 
-    km = KinematicModel(rajagopal)
-    amp = {"pelvis_tilt": 0.02, "pelvis_tx": 0.02, "pelvis_ty": 0.01, "hip_flexion_r": 0.2, "knee_angle_r": 0.2,
-           "ankle_angle_r": 0.1, "hip_flexion_l": 0.15, "knee_angle_l": 0.2, "ankle_angle_l": 0.1}
-    motion = gait_like_motion(rajagopal, amp, centres={"knee_angle_r": 0.6, "knee_angle_l": 0.5}, duration=1.0,
-                              rate=100.0, seed=5)
+    path, n_muscles, amp, centres = SWINGS[name]
+    need_shared(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = read_osim(path)
+    km = KinematicModel(model)
+    motion = gait_like_motion(model, amp, centres=centres, duration=1.0, rate=100.0, seed=5)
     motion.q = km.complete(motion.q)
-    mot = write_mot(tmp_path / "rajagopal.mot", motion.table())
-    free = [c.name for c in rajagopal.coordinates if not c.locked and c.name not in km.dependent_names]
+    mot = write_mot(tmp_path / "swing.mot", motion.table())
+    free = [c.name for c in model.coordinates if not c.locked and c.name not in km.dependent_names]
     acts = "".join(
         f'<CoordinateActuator name="reserve_{c}"><coordinate>{c}</coordinate>'
         f'<optimal_force>{1000.0 if c.startswith("pelvis") else 100.0}</optimal_force>'
@@ -125,10 +142,10 @@ def test_static_optimization_on_rajagopal2016_matches_opensim(rajagopal, tmp_pat
                         f'<ForceSet name="reserves"><objects>{acts}</objects></ForceSet></OpenSimDocument>\n')
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = static_optimization(rajagopal, mot, actuators=str(reserves), start=0.3, end=0.4, kinematic_model=km)
-    assert res.feasible and len(res.muscle_names) == 80
-    out = run_oracle("opensim_so.py", ["so", RAJAGOPAL, mot, tmp_path / "opensim", "--actuators", reserves,
-                                       "--start", 0.3, "--end", 0.4, "--name", "raj", "--tol", 1e-6,
+        res = static_optimization(model, mot, actuators=str(reserves), start=0.3, end=0.4, kinematic_model=km)
+    assert res.feasible and len(res.muscle_names) == n_muscles
+    out = run_oracle("opensim_so.py", ["so", path, mot, tmp_path / "opensim", "--actuators", reserves,
+                                       "--start", 0.3, "--end", 0.4, "--name", "swing", "--tol", 1e-6,
                                        "--max-iter", 200], timeout=900)
     act, force = read_storage(out["activation"]), read_storage(out["force"])
     t = res.time
@@ -136,10 +153,10 @@ def test_static_optimization_on_rajagopal2016_matches_opensim(rajagopal, tmp_pat
                   for i, n in enumerate(res.muscle_names))
     force_rms = max(float(np.sqrt(np.mean((res.actuator_forces[:, j] - np.interp(t, force.time, force.column(n))) ** 2)))
                     for j, n in enumerate(res.actuator_names))
-    print(f"\nRajagopal2016 SO vs OpenSim: worst activation RMS {act_rms:.1e}, actuator force RMS {force_rms:.1e}")
+    print(f"\n{name} SO vs OpenSim: worst activation RMS {act_rms:.1e}, actuator force RMS {force_rms:.1e}")
     assert res.activations.max() > 0.05  # the muscles carry the motion
-    assert act_rms < 1e-3  # OpenSim converged to 1e-6: measured 4.0e-4
-    assert force_rms < 0.05  # N, N·m; measured 0.011
+    assert act_rms < 1e-3  # OpenSim converged to 1e-6: measured 4.0e-4 (Rajagopal2016), 1.3e-4 (Gait10dof18musc)
+    assert force_rms < 0.05  # N, N·m; measured 0.011 and 0.0065
 
 
 @pytest.mark.oracle
