@@ -62,6 +62,7 @@ except ImportError:  # pragma: no cover
     ca = None
 
 __all__ = [
+    "FixedWidthPennation",
     "MillardParameters",
     "MuscleParameters",
     "ThelenParameters",
@@ -106,8 +107,31 @@ def _exp(x, sym: bool):
     return ca.exp(x) if sym else np.exp(x)
 
 
+_SIGNIFICANT_REAL = 2.220446049250313e-16 ** 0.875  # SimTK::SignificantReal (eps^7/8)
+
+
+class FixedWidthPennation:
+    """OpenSim's MuscleFixedWidthPennationModel geometry of a muscle's parameters (a mixin).
+
+    Needs the attributes ``optimal_fiber_length`` (m), ``pennation_angle_at_optimal`` and
+    ``maximum_pennation_angle`` (rad).
+    """
+
+    @property
+    def parallelogram_height(self) -> float:
+        """Constant fibre thickness ``lopt sin(alpha_opt)``, m."""
+        return self.optimal_fiber_length * math.sin(self.pennation_angle_at_optimal)
+
+    @property
+    def pennation_minimum_fiber_length(self) -> float:
+        """The pennation model's minimum fibre length (at the maximum pennation angle, or 1 % of lopt), m."""
+        if self.maximum_pennation_angle > _SIGNIFICANT_REAL:
+            return self.parallelogram_height / math.sin(self.maximum_pennation_angle)
+        return 0.01 * self.optimal_fiber_length
+
+
 @dataclass(frozen=True)
-class ThelenParameters:
+class ThelenParameters(FixedWidthPennation):
     """Parameters of one Thelen2003Muscle (SI: N, m, rad, optimal lengths/s).
 
     ``min_control``/``max_control`` are the activation bounds StaticOptimization
@@ -133,16 +157,9 @@ class ThelenParameters:
     max_control: float = 1.0
 
     @property
-    def parallelogram_height(self) -> float:
-        """Constant fibre thickness ``lopt sin(alpha_opt)``, m."""
-        return self.optimal_fiber_length * math.sin(self.pennation_angle_at_optimal)
-
-    @property
     def minimum_fiber_length(self) -> float:
-        """OpenSim's minimum fibre length (at the maximum pennation angle, or 1 % of lopt), m."""
-        if self.maximum_pennation_angle > _SIGNIFICANT_REAL:
-            return self.parallelogram_height / math.sin(self.maximum_pennation_angle)
-        return 0.01 * self.optimal_fiber_length
+        """OpenSim's minimum fibre length (the pennation model's), m."""
+        return self.pennation_minimum_fiber_length
 
     @property
     def minimum_fiber_length_along_tendon(self) -> float:
@@ -150,7 +167,6 @@ class ThelenParameters:
         return self.minimum_fiber_length * math.cos(self.maximum_pennation_angle)
 
 
-_SIGNIFICANT_REAL = 2.220446049250313e-16 ** 0.875  # SimTK::SignificantReal (eps^7/8)
 
 
 #: OpenSim 4.6's defaults of Millard2012EquilibriumMuscle's two curves (constructProperties)
@@ -166,7 +182,7 @@ MILLARD_CURVE_DEFAULTS = {
 
 
 @dataclass(frozen=True)
-class MillardParameters:
+class MillardParameters(FixedWidthPennation):
     """Parameters of one Millard2012EquilibriumMuscle for a rigid tendon (SI: N, m, rad).
 
     ``fal`` and ``fv`` are its active force-length and force-velocity curves;
@@ -188,18 +204,6 @@ class MillardParameters:
     minimum_activation: float = 0.01
     min_control: float = 0.01
     max_control: float = 1.0
-
-    @property
-    def parallelogram_height(self) -> float:
-        """Constant fibre thickness ``lopt sin(alpha_opt)``, m."""
-        return self.optimal_fiber_length * math.sin(self.pennation_angle_at_optimal)
-
-    @property
-    def pennation_minimum_fiber_length(self) -> float:
-        """The pennation model's minimum fibre length (at the maximum pennation angle, or 1 % of lopt), m."""
-        if self.maximum_pennation_angle > _SIGNIFICANT_REAL:
-            return self.parallelogram_height / math.sin(self.maximum_pennation_angle)
-        return 0.01 * self.optimal_fiber_length
 
     @property
     def minimum_fiber_length(self) -> float:
