@@ -315,7 +315,7 @@ def _run_stages(subject: Subject, deriv: Path, ctx: StageContext, wanted, until,
             results.append(StageResult(name, "excluded", folder=final, message="after --until"))
             continue
         if name not in wanted:
-            later = any(STAGE_ORDER.index(w) > i for w in wanted if w in STAGE_ORDER)
+            later = any(STAGE_ORDER.index(w) > i for w in wanted)
             status = ""
             if name in plan and later and failed is None:  # its outputs may serve the stages run here
                 status = _check_up_to_date(stage, ctx, final, keys, skipped, stale)
@@ -329,7 +329,7 @@ def _run_stages(subject: Subject, deriv: Path, ctx: StageContext, wanted, until,
             continue
         used, missing_up = _upstream(stage, keys, stale)
         if missing_up:
-            if all(any(u in skipped for u in m.split(" or ")) for m in missing_up):
+            if _only_skipped(missing_up, skipped):
                 # its inputs do not exist for this subject: skipped with its upstream, not blocked
                 skipped.add(name)
                 results.append(StageResult(name, "not-applicable", folder=final,
@@ -355,8 +355,7 @@ def _run_stages(subject: Subject, deriv: Path, ctx: StageContext, wanted, until,
             inputs, in_hashes = _stage_inputs(stage, ctx)
             upstream = {u: keys[u] for u in used}
             key = _key(stage, ctx, in_hashes, upstream)
-            old = read_provenance(final)
-            if not force and old is not None and old.get("key") == key and outputs_intact(final, old):
+            if not force and _current(final, key, read_provenance(final)):
                 keys[name] = key
                 results.append(StageResult(name, "unchanged", folder=final, key=key))
                 say(f"{subject.id} {name}: unchanged")
@@ -420,7 +419,7 @@ def _check_up_to_date(stage: Stage, ctx: StageContext, final: Path, keys: dict, 
     """
     used, missing = _upstream(stage, keys, stale)
     if missing:
-        if all(any(u in skipped for u in m.split(" or ")) for m in missing):
+        if _only_skipped(missing, skipped):
             skipped.add(stage.name)
             return "not applicable"
         return "upstream not up to date"
@@ -437,10 +436,21 @@ def _check_up_to_date(stage: Stage, ctx: StageContext, final: Path, keys: dict, 
     old = read_provenance(final)
     if old is None:
         return "not run yet"
-    if old.get("key") != key or not outputs_intact(final, old):
+    if not _current(final, key, old):
         return "out of date"
     keys[stage.name] = key
     return "up to date"
+
+
+def _only_skipped(missing: Sequence[str], skipped: set) -> bool:
+    """Whether every missing upstream entry (``"a or b"``) names only stages that do not apply here."""
+    return all(any(u in skipped for u in m.split(" or ")) for m in missing)
+
+
+def _current(final: Path, key: str, record: Optional[Mapping]) -> bool:
+    """Whether the stage folder ``final``, with its provenance ``record``, holds intact outputs of the
+    stage run with ``key``."""
+    return record is not None and record.get("key") == key and outputs_intact(final, record)
 
 
 # ----------------------------------------------------------------- one stage as a command
