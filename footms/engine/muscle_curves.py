@@ -167,8 +167,6 @@ class ThelenParameters(FixedWidthPennation):
         return self.minimum_fiber_length * math.cos(self.maximum_pennation_angle)
 
 
-
-
 #: OpenSim 4.6's defaults of Millard2012EquilibriumMuscle's two curves (constructProperties)
 MILLARD_CURVE_DEFAULTS = {
     "ActiveForceLengthCurve": {"min_norm_active_fiber_length": 0.47 - 0.0259, "transition_norm_fiber_length": 0.73,
@@ -211,17 +209,6 @@ class MillardParameters(FixedWidthPennation):
         return max(_SIGNIFICANT_REAL, self.min_norm_active_fiber_length * self.optimal_fiber_length,
                    self.pennation_minimum_fiber_length)
 
-    def pennation_angle(self, length) -> np.ndarray:
-        """The pennation model's angle (rad) at ``length`` (array), which OpenSim passes in m or normalized."""
-        length = np.asarray(length, dtype=float)
-        if not self.pennation_angle_at_optimal > 2.220446049250313e-16:
-            return np.zeros_like(length)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = self.parallelogram_height / length
-            phi = np.where(s < math.sin(self.maximum_pennation_angle), np.arcsin(np.clip(s, -1.0, 1.0)),
-                           self.maximum_pennation_angle)
-        return np.where(length > self.pennation_minimum_fiber_length, phi, self.maximum_pennation_angle)
-
     def active_force(self, lMT, vMT, activation=1.0) -> np.ndarray:
         """Rigid-tendon active fibre force along the tendon (N) at path length ``lMT`` (m) and speed ``vMT`` (m/s).
 
@@ -230,16 +217,13 @@ class MillardParameters(FixedWidthPennation):
         lMT = np.asarray(lMT, dtype=float)
         vMT = np.asarray(vMT, dtype=float)
         lopt = self.optimal_fiber_length
-        h = self.parallelogram_height
-        lmin_pen = self.pennation_minimum_fiber_length
-        at = lMT - self.tendon_slack_length
-        lce = np.where(at >= lmin_pen * math.cos(self.maximum_pennation_angle), np.sqrt(h * h + at * at),
-                       lmin_pen + 0.0 * at)
-        dlce = vMT * np.cos(self.pennation_angle(lce))
+        lce = fixed_width_fiber_length(lMT, self)
+        dlce = vMT * np.cos(fixed_width_pennation_angle(lce, self))
         a = np.clip(activation, self.minimum_activation, 1.0)
         fal = self.fal(lce / lopt)
         fv = self.fv(dlce / (lopt * self.max_contraction_velocity))
-        force = self.max_isometric_force * (a * fal * fv) * np.cos(self.pennation_angle(lce / lopt))
+        # OpenSim's pennation angle of the normalized fibre length (see the module's notes)
+        force = self.max_isometric_force * (a * fal * fv) * np.cos(fixed_width_pennation_angle(lce / lopt, self))
         return np.where((lce > self.minimum_fiber_length) & ~np.isnan(dlce), force, 0.0 * force)
 
 
@@ -284,7 +268,7 @@ def _millard_parameters(muscle) -> MillardParameters:
     )
 
 
-MuscleParameters = Union["ThelenParameters", MillardParameters]
+MuscleParameters = Union[ThelenParameters, MillardParameters]
 
 
 def muscle_parameters(muscle) -> MuscleParameters:
@@ -391,34 +375,36 @@ def thelen_fv(dlceN, activation=1.0, Af: float = _DEFAULTS["Af"], Flen: float = 
 
 
 # ------------------------------------------------------------------ pennation
-def fixed_width_fiber_length(lMT, p: ThelenParameters):
+def fixed_width_fiber_length(lMT, p: "ThelenParameters | MillardParameters"):
     """Fibre length (m) for muscle-tendon length ``lMT`` (m) and a rigid tendon.
 
-    ``sqrt(h^2 + (lMT - lTs)^2)``, or the minimum fibre length when the fibre
+    ``sqrt(h^2 + (lMT - lTs)^2)``, or the pennation model's minimum fibre length when the fibre
     along the tendon is shorter than its minimum (OpenSim's ``calcFiberLength``).
     """
     sym = _is_casadi(lMT)
     h = p.parallelogram_height
+    lmin = p.pennation_minimum_fiber_length
     at = lMT - p.tendon_slack_length
     full = (ca.sqrt if sym else np.sqrt)(h * h + at * at)
-    return _where(at >= p.minimum_fiber_length_along_tendon, full,
-                  p.minimum_fiber_length + 0.0 * at, sym)
+    return _where(at >= lmin * math.cos(p.maximum_pennation_angle), full, lmin + 0.0 * at, sym)
 
 
-def fixed_width_pennation_angle(lm, p: ThelenParameters):
-    """Pennation angle (rad) at fibre length ``lm`` (m): ``asin(h / lm)``, capped."""
+def fixed_width_pennation_angle(lm, p: "ThelenParameters | MillardParameters"):
+    """Pennation angle (rad) at fibre length ``lm`` (m): ``asin(h / lm)``, capped (OpenSim's
+    ``calcPennationAngle``; the maximum angle at or below the pennation model's minimum length)."""
     sym = _is_casadi(lm)
     if p.pennation_angle_at_optimal <= 2.220446049250313e-16:
         return 0.0 * lm
     smax = math.sin(p.maximum_pennation_angle)
+    lmin = p.pennation_minimum_fiber_length
     if sym:
         s = p.parallelogram_height / lm
-        ok = ca.logic_and(lm > p.minimum_fiber_length, s < smax)
+        ok = ca.logic_and(lm > lmin, s < smax)
         return ca.if_else(ok, ca.asin(ca.fmin(s, 1.0)), p.maximum_pennation_angle + 0.0 * lm)
     lm = np.asarray(lm, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = p.parallelogram_height / lm
-        ok = (lm > p.minimum_fiber_length) & (s < smax)
+        ok = (lm > lmin) & (s < smax)
         return np.where(ok, np.arcsin(np.clip(s, -1.0, 1.0)), p.maximum_pennation_angle)
 
 
