@@ -133,11 +133,11 @@ class SegmentedCurve:
         x = np.asarray(x, dtype=float)
         flat = x.reshape(-1)
         out = np.empty_like(flat)
-        below, above = flat < self.x0, flat > self.x1
+        below, above, nan = flat < self.x0, flat > self.x1, np.isnan(flat)
         out[below] = self.y0 + self.dydx0 * (flat[below] - self.x0)
         out[above] = self.y1 + self.dydx1 * (flat[above] - self.x1)
-        inside = ~(below | above) & np.isfinite(flat)
-        out[~np.isfinite(flat)] = np.nan
+        out[nan] = np.nan
+        inside = ~(below | above | nan)
         if inside.any():
             out[inside] = self._inside(flat[inside])
         return out.reshape(x.shape)

@@ -67,10 +67,9 @@ def butter_lowpass_design(order: int, wn: float) -> ButterworthLowpass:
     k = warped ** order
     poles = (fs2 + p_analog) / (fs2 - p_analog)
     k = k * np.real(1.0 / np.prod(fs2 - p_analog))
-    b = k * np.real(np.poly(-np.ones(order)))
-    a = np.poly(poles)
-    a = np.real(a) if np.allclose(np.imag(a), 0.0) else a
-    return ButterworthLowpass(np.asarray(b, dtype=float), np.asarray(a, dtype=float), poles)
+    b = k * np.poly(-np.ones(order))
+    a = np.real(np.poly(poles))  # the poles come in conjugate pairs (and one real pole for odd orders)
+    return ButterworthLowpass(b, a, poles)
 
 
 def _zero_state(f: ButterworthLowpass, u: np.ndarray) -> np.ndarray:

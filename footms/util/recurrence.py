@@ -2,8 +2,8 @@
 
 The sequential loop a recursive filter or a tridiagonal (Thomas) sweep needs costs a numpy call per
 row in Python; :func:`linear_recurrence` does the same with a few array operations per block of rows.
-Used by the natural cubic spline (:mod:`footms.util.bspline`) and OpenSim's IIR low-pass
-(:mod:`footms.analyses.signal`).
+Used by the natural cubic spline (:mod:`footms.util.bspline`), OpenSim's IIR low-pass
+(:mod:`footms.analyses.signal`) and the Butterworth filter (:mod:`footms.util.butterworth`).
 """
 from __future__ import annotations
 
